@@ -1,0 +1,67 @@
+"""Validation helpers used at the boundaries (constructors, CLI)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from rtla.errors import ConfigurationError
+
+
+def finite_array(value: object, name: str, *, last_dim: int | None = None) -> np.ndarray:
+    """Convert ``value`` to a float array that must be finite.
+
+    Parameters
+    ----------
+    value
+        Anything :func:`numpy.asarray` accepts.
+    name
+        Name used in error messages, e.g. ``"goal"``.
+    last_dim
+        If given, the required size of the last axis.
+    """
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigurationError(f"{name} must be numeric, got {value!r}") from None
+    if array.ndim == 0 and last_dim is not None:
+        array = array.reshape(1)
+    if last_dim is not None and array.shape[-1] != last_dim:
+        raise ConfigurationError(
+            f"{name} must have {last_dim} value(s) per entry, got {array.shape[-1]}"
+        )
+    if not np.all(np.isfinite(array)):
+        raise ConfigurationError(f"{name} must be finite (no NaN or inf), got {value!r}")
+    return array
+
+
+def positive(value: float, name: str, *, allow_zero: bool = False) -> float:
+    """Check that a scalar is finite and positive (or non-negative)."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ConfigurationError(f"{name} must be a number, got {value!r}") from None
+    if not np.isfinite(number) or number < 0 or (number == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ConfigurationError(f"{name} must be finite and {bound}, got {value!r}")
+    return number
+
+
+def integer(value: int, name: str, *, minimum: int) -> int:
+    """Check that ``value`` is an integer no smaller than ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        if isinstance(value, float) and float(value).is_integer():
+            value = int(value)
+        else:
+            raise ConfigurationError(f"{name} must be an integer, got {value!r}")
+    if value < minimum:
+        raise ConfigurationError(f"{name} must be >= {minimum}, got {value}")
+    return int(value)
+
+
+def choice(value: str, name: str, allowed: Sequence[str]) -> str:
+    """Check that ``value`` is one of ``allowed``."""
+    if value not in allowed:
+        raise ConfigurationError(f"{name} must be one of {', '.join(allowed)}; got {value!r}")
+    return value

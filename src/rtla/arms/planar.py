@@ -1,0 +1,112 @@
+"""Planar serial arms with unconstrained revolute joints (specification sec. 2).
+
+Convention: joint angle ``q[n]`` is relative to the previous link; ``q = 0`` is
+the arm stretched along +x of the world frame W, whose origin is the base joint.
+Angles are in radians, lengths in metres. The absolute orientation of link n is
+``sum(q[:n+1])``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from rtla.errors import ConfigurationError
+
+
+class PlanarArm:
+    """A planar arm of N links joined by unconstrained revolute joints.
+
+    Parameters
+    ----------
+    link_lengths
+        Lengths of the N links in metres, base first; each must be finite and > 0.
+    name
+        Optional name used in the spec (``"human"``...); defaults to the
+        ``planar:L1,...`` form.
+
+    Examples
+    --------
+    >>> arm = PlanarArm([0.5, 0.3, 0.2])
+    >>> arm.forward(np.zeros(3))
+    array([1., 0.])
+    >>> arm.reach
+    1.0
+    """
+
+    dim = 2
+
+    def __init__(self, link_lengths: Sequence[float], name: str | None = None) -> None:
+        try:
+            lengths = np.asarray(link_lengths, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ConfigurationError(
+                f"link lengths must be numbers, got {link_lengths!r}"
+            ) from None
+        if lengths.size == 0:
+            raise ConfigurationError("a planar arm needs at least one link length")
+        if not np.all(np.isfinite(lengths)) or np.any(lengths <= 0):
+            raise ConfigurationError(
+                f"link lengths must be finite and > 0 m, got {lengths.tolist()}"
+            )
+        self.link_lengths = lengths
+        self.link_lengths.setflags(write=False)
+        self.n_joints = int(lengths.size)
+        self._name = name
+
+    @property
+    def reach(self) -> float:
+        """Total length of the arm, the outer radius of the reachable annulus (m)."""
+        return float(self.link_lengths.sum())
+
+    @property
+    def inner_radius(self) -> float:
+        """Inner radius of the reachable annulus (m); 0 when the arm can fold onto its base."""
+        return float(max(0.0, 2.0 * self.link_lengths.max() - self.link_lengths.sum()))
+
+    @property
+    def spec(self) -> str:
+        """Arm spec understood by :func:`rtla.arm_from_spec`."""
+        if self._name is not None:
+            return self._name
+        return "planar:" + ",".join(f"{length:.12g}" for length in self.link_lengths)
+
+    def __repr__(self) -> str:
+        return f"PlanarArm({self.link_lengths.tolist()!r})"
+
+    def default_start(self) -> np.ndarray:
+        """All joints at zero: the arm stretched along +x."""
+        return np.zeros(self.n_joints)
+
+    def forward(self, q: np.ndarray) -> np.ndarray:
+        """End-effector position in W.
+
+        Parameters
+        ----------
+        q
+            Joint angles, shape ``(..., N)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Positions, shape ``(..., 2)``.
+        """
+        absolute = np.cumsum(q, axis=-1)
+        x = np.cos(absolute) @ self.link_lengths
+        y = np.sin(absolute) @ self.link_lengths
+        return np.stack([x, y], axis=-1)
+
+    def joint_positions(self, q: np.ndarray) -> np.ndarray:
+        """Base, joint and end-effector positions, shape ``(..., N+1, 2)``."""
+        q = np.asarray(q, dtype=float)
+        absolute = np.cumsum(q, axis=-1)
+        steps = self.link_lengths[:, None] * np.stack([np.cos(absolute), np.sin(absolute)], -1)
+        points = np.cumsum(steps, axis=-2)
+        base = np.zeros((*q.shape[:-1], 1, 2))
+        return np.concatenate([base, points], axis=-2)
+
+    def distance_outside(self, goal: np.ndarray) -> np.ndarray:
+        """Distance (m) by which ``goal`` lies outside the reachable annulus; 0 inside."""
+        radius = np.linalg.norm(np.asarray(goal, dtype=float), axis=-1)
+        return np.maximum(0.0, np.maximum(radius - self.reach, self.inner_radius - radius))

@@ -1,0 +1,78 @@
+"""Named arms and the arm-spec parser (``--arm`` on the command line).
+
+Specs (see DESIGN.md):
+
+``planar:L1,L2,...,LN``
+    Planar arm with the given link lengths in metres.
+``human``, ``equidistant``, ``inverted``
+    The three 6-DOF planar morphologies of the PDFF study (Stulp & Oudeyer 2018),
+    total length 1 m: relative lengths 1.5, 1.25, 0.4, 0.15, 0.15, 0.1 (human),
+    all equal (equidistant), and the human lengths reversed (inverted).
+``urdf:PATH:BASE_LINK:TIP_LINK``, ``panda``, ``ur5``, ``iiwa``
+    Spatial serial chains (need the ``robots`` extra; not available yet).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rtla.arms.planar import PlanarArm
+from rtla.errors import ConfigurationError
+
+HUMAN_RELATIVE_LENGTHS = (1.5, 1.25, 0.4, 0.15, 0.15, 0.1)
+
+PLANAR_PRESETS: dict[str, np.ndarray] = {
+    "human": np.array(HUMAN_RELATIVE_LENGTHS) / sum(HUMAN_RELATIVE_LENGTHS),
+    "equidistant": np.full(6, 1.0 / 6.0),
+    "inverted": np.array(HUMAN_RELATIVE_LENGTHS[::-1]) / sum(HUMAN_RELATIVE_LENGTHS),
+}
+
+
+def arm_from_spec(spec: str) -> PlanarArm:
+    """Build an arm from its spec string.
+
+    Parameters
+    ----------
+    spec
+        ``"planar:0.5,0.3,0.2"``, ``"human"``, ``"equidistant"`` or ``"inverted"``.
+
+    Returns
+    -------
+    PlanarArm
+        The arm; ``arm.spec`` gives the spec back.
+
+    Raises
+    ------
+    ValueError
+        If the spec is malformed or names an unknown arm.
+
+    Examples
+    --------
+    >>> arm_from_spec("planar:0.5,0.3,0.2").n_joints
+    3
+    >>> round(arm_from_spec("human").reach, 12)
+    1.0
+    """
+    if not isinstance(spec, str) or not spec.strip():
+        raise ConfigurationError(f"arm spec must be a non-empty string, got {spec!r}")
+    spec = spec.strip()
+    if spec in PLANAR_PRESETS:
+        return PlanarArm(PLANAR_PRESETS[spec], name=spec)
+    kind, _, rest = spec.partition(":")
+    if kind == "planar":
+        parts = [part.strip() for part in rest.split(",")]
+        if not rest.strip() or any(part == "" for part in parts):
+            raise ConfigurationError(
+                f"arm spec {spec!r}: give link lengths as planar:L1,L2,...,LN (metres)"
+            )
+        try:
+            lengths = [float(part) for part in parts]
+        except ValueError:
+            raise ConfigurationError(
+                f"arm spec {spec!r}: link lengths must be numbers (planar:L1,L2,...)"
+            ) from None
+        return PlanarArm(lengths)
+    if kind in ("urdf", "panda", "ur5", "iiwa"):
+        raise ConfigurationError(f"arm spec {spec!r}: spatial arms from URDF are not supported yet")
+    known = ", ".join(["planar:L1,...,LN", *PLANAR_PRESETS])
+    raise ConfigurationError(f"unknown arm spec {spec!r}; known: {known}")

@@ -1,0 +1,89 @@
+"""The ``rtla`` command.
+
+Sub-commands live in their own modules and register on :data:`rtla.cli.app.app`.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from rtla.cli import reach as _reach  # noqa: F401  (registers the sub-command)
+from rtla.cli.app import app
+from rtla.cli.common import stderr_console
+from rtla.errors import ConfigurationError
+
+__all__ = ["app", "main"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``rtla`` console script; returns the exit code.
+
+    Bad input (:class:`~rtla.errors.ConfigurationError` or a command-line usage
+    error) prints one line on stderr and returns 2, never a traceback.
+    """
+    argv = join_multi_value_options(sys.argv[1:] if argv is None else list(argv))
+    if not argv:
+        argv = ["--help"]
+    try:
+        code = app(args=argv, standalone_mode=False, prog_name="rtla")
+    except ConfigurationError as error:
+        _error_line(str(error))
+        return 2
+    except KeyboardInterrupt:
+        _error_line("interrupted")
+        return 130
+    except Exception as error:
+        # Usage errors of the command-line parser carry exit_code and format_message.
+        if hasattr(error, "format_message") and isinstance(getattr(error, "exit_code", None), int):
+            _error_line(error.format_message())
+            return int(error.exit_code)
+        if type(error).__name__ == "Abort":
+            _error_line("interrupted")
+            return 130
+        raise
+    return code if isinstance(code, int) else 0
+
+
+#: Options that take one number per axis or joint (``--goal X Y``, ``--start Q1 .. QN``).
+MULTI_VALUE_OPTIONS = ("--goal", "--start")
+
+
+def _is_value(token: str) -> bool:
+    if not token.startswith("-"):
+        return True
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
+
+
+def join_multi_value_options(argv: list[str]) -> list[str]:
+    """Turn ``--goal 0.4 0.5`` into ``--goal 0.4,0.5`` so the parser sees one value.
+
+    Values are the tokens after the option up to the next option (negative numbers
+    count as values).
+    """
+    joined: list[str] = []
+    i = 0
+    while i < len(argv):
+        token = argv[i]
+        joined.append(token)
+        i += 1
+        if token in MULTI_VALUE_OPTIONS:
+            values = []
+            while i < len(argv) and _is_value(argv[i]) and not argv[i].startswith("--"):
+                values.append(argv[i])
+                i += 1
+            joined.append(",".join(values))
+    return joined
+
+
+def _error_line(message: str) -> None:
+    stderr_console.print(
+        f"rtla: error: {' '.join(message.split())}", highlight=False, markup=False, soft_wrap=True
+    )
+
+
+def _console_main() -> None:
+    sys.exit(main())

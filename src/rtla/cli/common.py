@@ -1,0 +1,179 @@
+"""Shared pieces of the command line: errors, JSON output, progress, goal files.
+
+Conventions (DESIGN.md): with ``--json`` a command prints exactly one JSON object on
+stdout and nothing else; progress and messages go to stderr. Bad input raises
+:class:`rtla.errors.ConfigurationError`, which :func:`rtla.cli.main` turns into a
+one-line message and exit code 2.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+
+from rtla.errors import ConfigurationError
+
+stderr_console = Console(stderr=True)
+
+
+def to_jsonable(value: Any) -> Any:
+    """Convert numpy values (recursively) to plain JSON types; non-finite floats to None."""
+    if isinstance(value, dict):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [to_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return to_jsonable(value.tolist())
+    if isinstance(value, np.bool_ | bool):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating | float):
+        number = float(value)
+        return number if math.isfinite(number) else None
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def print_json(payload: dict[str, Any]) -> None:
+    """Print one JSON object on stdout."""
+    sys.stdout.write(json.dumps(to_jsonable(payload), allow_nan=False) + "\n")
+    sys.stdout.flush()
+
+
+def info(message: str, quiet: bool = False) -> None:
+    """A human-readable line on stderr."""
+    if not quiet:
+        stderr_console.print(message, highlight=False, soft_wrap=True)
+
+
+@contextmanager
+def progress_bar(description: str, total: int, enabled: bool = True) -> Iterator[Any]:
+    """A rich progress bar on stderr; yields ``advance(n=1)`` (a no-op when disabled)."""
+    if not enabled or total <= 0:
+        yield lambda n=1: None
+        return
+    columns = (
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+    )
+    with Progress(*columns, console=stderr_console, transient=False) as bar:
+        task_id = bar.add_task(description, total=total)
+
+        def advance(n: int = 1) -> None:
+            bar.advance(task_id, n)
+
+        yield advance
+
+
+def parse_floats(values: str | list[str] | None, name: str) -> np.ndarray | None:
+    """Parse command-line numbers, rejecting text, NaN and inf with a clear message.
+
+    ``values`` is a list of tokens or one string of numbers separated by commas or
+    spaces (``--goal 0.4 0.5`` reaches the command as ``"0.4,0.5"``).
+    """
+    if values is None:
+        return None
+    if isinstance(values, str):
+        values = values.replace(",", " ").split()
+    try:
+        array = np.array([float(v) for v in values])
+    except ValueError:
+        raise ConfigurationError(f"{name} must be numbers, got {' '.join(values)}") from None
+    if not np.all(np.isfinite(array)):
+        raise ConfigurationError(f"{name} must be finite numbers, got {' '.join(values)}")
+    return array
+
+
+def read_goals_csv(path: Path, dim: int, n_joints: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """Read a goals file: header ``x,y`` (or ``x,y,z``), optional start columns ``q1..qN``.
+
+    Returns
+    -------
+    goals : numpy.ndarray
+        ``(G, dim)``.
+    starts : numpy.ndarray or None
+        ``(G, N)`` in rad when the file has all start columns, else None.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigurationError(f"goals file {path} does not exist")
+    with path.open(newline="") as handle:
+        reader = csv.reader(handle)
+        try:
+            header = [column.strip() for column in next(reader)]
+        except StopIteration:
+            raise ConfigurationError(f"goals file {path} is empty") from None
+        rows = [row for row in reader if any(cell.strip() for cell in row)]
+    axes = ["x", "y", "z"][:dim]
+    missing = [a for a in axes if a not in header]
+    if missing:
+        raise ConfigurationError(
+            f"goals file {path} needs columns {','.join(axes)} for this {dim}-D arm; "
+            f"header is {','.join(header)}"
+        )
+    extra_axes = [a for a in ("x", "y", "z")[dim:] if a in header]
+    if extra_axes:
+        raise ConfigurationError(
+            f"goals file {path} has column {extra_axes[0]} but the arm is {dim}-D"
+        )
+    start_columns = [f"q{i + 1}" for i in range(n_joints)]
+    present = [c for c in start_columns if c in header]
+    if present and len(present) != n_joints:
+        raise ConfigurationError(
+            f"goals file {path}: start columns must be all of q1..q{n_joints}, got {present}"
+        )
+    wrong = [c for c in header if c.startswith("q") and c not in start_columns]
+    if wrong:
+        raise ConfigurationError(
+            f"goals file {path}: column {wrong[0]} does not fit an arm with {n_joints} joints"
+        )
+    if not rows:
+        raise ConfigurationError(f"goals file {path} has no goal rows")
+    wanted = axes + (start_columns if present else [])
+    position = {name: header.index(name) for name in wanted}
+    values = np.empty((len(rows), len(wanted)))
+    for r, row in enumerate(rows, start=2):
+        for c, name in enumerate(wanted):
+            try:
+                values[r - 2, c] = float(row[position[name]])
+            except (ValueError, IndexError):
+                cell = row[position[name]] if position[name] < len(row) else ""
+                raise ConfigurationError(
+                    f"goals file {path}, line {r}: {name} must be a number, got {cell!r}"
+                ) from None
+    if not np.all(np.isfinite(values)):
+        raise ConfigurationError(f"goals file {path} contains NaN or inf")
+    goals = values[:, :dim]
+    starts = values[:, dim:] if present else None
+    return goals, starts
+
+
+def write_csv(path: Path, header: list[str], rows: np.ndarray) -> None:
+    """Write a numeric table with a header row."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(header)
+        writer.writerows(np.asarray(rows).tolist())

@@ -1,0 +1,362 @@
+"""PI^BB: policy improvement with black-box optimisation, as an ask/tell optimiser.
+
+Per update (Stulp & Sigaud 2013; Stulp & Oudeyer 2018, sec. 3.1.4):
+
+1. sample K parameter vectors ``theta_k ~ N(mean, Sigma)`` (the first one is the
+   mean itself when ``include_mean``);
+2. normalise the K costs to ``[0, 1]`` and map them to weights
+   ``w_k = exp(-h c_k) / sum_j exp(-h c_j)`` (eliteness h; equal costs give equal
+   weights);
+3. ``mean' = sum_k w_k theta_k`` (reward-weighted averaging);
+4. ``Sigma' = sum_k w_k (theta_k - mean)(theta_k - mean)^T`` around the *previous*
+   mean (covariance adaptation), or ``Sigma' = decay Sigma``, or ``Sigma' = Sigma``;
+5. bound the eigenvalues of every covariance block to
+   ``[max(min_eigenvalue, min_relative_eigenvalue * largest), max_eigenvalue]``.
+
+Every array carries a leading task axis, so many independent tasks are optimised
+at once (shape ``(G, K, B, N)``). A task's parameters ``theta`` have shape ``(B, N)``;
+the covariance is structured per joint: ``"diagonal"`` (a diagonal B x B covariance per
+joint, as in the PDFF study), ``"per_joint"`` (a full B x B block per joint) or
+``"full"`` (one BN x BN matrix; the relative bound then uses the largest eigenvalue
+over all joints). The exploration magnitude of joint n is the largest eigenvalue of
+its B x B block.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from rtla._validate import choice, integer, positive
+from rtla.errors import ConfigurationError
+
+COVARIANCE_UPDATES = ("adapt", "decay", "fixed")
+COVARIANCE_STRUCTURES = ("diagonal", "per_joint", "full")
+
+
+@dataclass(frozen=True)
+class PIBBSettings:
+    """Settings of PI^BB and of the :func:`rtla.solve` loop around it.
+
+    Parameters
+    ----------
+    updates
+        Largest number of updates.
+    rollouts
+        Roll-outs K per update, >= 2 (including the mean when ``include_mean``).
+    eliteness
+        h in the cost-to-weight mapping, >= 0 (0 gives plain averaging).
+    covariance
+        ``"adapt"`` (reward-weighted), ``"decay"`` (multiply by ``decay``) or ``"fixed"``.
+    decay
+        Factor per update for ``covariance="decay"``, in (0, 1].
+    structure
+        ``"diagonal"``, ``"per_joint"`` or ``"full"``.
+    initial_covariance
+        The initial covariance is ``initial_covariance * I``.
+    min_eigenvalue, min_relative_eigenvalue, max_eigenvalue
+        Eigenvalue bounds (absolute floor, floor relative to the block's largest
+        eigenvalue, ceiling). ``max_eigenvalue=inf`` and floors of 0 disable them.
+    include_mean
+        Evaluate the current mean as the first of the K roll-outs.
+    stop_on_success
+        Stop a task as soon as the mean reaches within R_c of its goal.
+    plateau_updates, plateau_tolerance
+        Stop a task once its mean cost improved by less than ``plateau_tolerance``
+        (relative) over the last ``plateau_updates`` updates; 0 disables it.
+
+    Notes
+    -----
+    The defaults are those of the PDFF study (K = 20, h = 10, diagonal covariance
+    per joint starting at 0.05 I, eigenvalues in [max(0.05, 0.05 largest), 10]).
+    """
+
+    updates: int = 100
+    rollouts: int = 20
+    eliteness: float = 10.0
+    covariance: str = "adapt"
+    decay: float = 0.95
+    structure: str = "diagonal"
+    initial_covariance: float = 0.05
+    min_eigenvalue: float = 0.05
+    min_relative_eigenvalue: float = 0.05
+    max_eigenvalue: float = 10.0
+    include_mean: bool = True
+    stop_on_success: bool = False
+    plateau_updates: int = 0
+    plateau_tolerance: float = 1e-3
+
+    def __post_init__(self) -> None:
+        integer(self.updates, "updates", minimum=0)
+        integer(self.rollouts, "rollouts (K)", minimum=2)
+        positive(self.eliteness, "eliteness (h)", allow_zero=True)
+        choice(self.covariance, "covariance", COVARIANCE_UPDATES)
+        choice(self.structure, "structure", COVARIANCE_STRUCTURES)
+        positive(self.decay, "decay")
+        if self.decay > 1:
+            raise ConfigurationError(f"decay must be in (0, 1], got {self.decay}")
+        positive(self.initial_covariance, "initial_covariance")
+        positive(self.min_eigenvalue, "min_eigenvalue", allow_zero=True)
+        positive(self.min_relative_eigenvalue, "min_relative_eigenvalue", allow_zero=True)
+        if self.min_relative_eigenvalue > 1:
+            raise ConfigurationError(
+                f"min_relative_eigenvalue must be in [0, 1], got {self.min_relative_eigenvalue}"
+            )
+        if not self.max_eigenvalue > 0:
+            raise ConfigurationError(f"max_eigenvalue must be > 0, got {self.max_eigenvalue}")
+        if self.max_eigenvalue < self.min_eigenvalue:
+            raise ConfigurationError(
+                f"max_eigenvalue ({self.max_eigenvalue}) must be >= min_eigenvalue "
+                f"({self.min_eigenvalue})"
+            )
+        integer(self.plateau_updates, "plateau_updates", minimum=0)
+        positive(self.plateau_tolerance, "plateau_tolerance", allow_zero=True)
+
+    @classmethod
+    def from_kwargs(cls, **settings: Any) -> PIBBSettings:
+        """Build from keyword arguments, naming any unknown one."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(settings) - known)
+        if unknown:
+            raise ConfigurationError(
+                f"unknown PI^BB setting(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
+            )
+        return cls(**settings)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data form (for JSON metadata)."""
+        return asdict(self)
+
+
+def cost_weights(costs: np.ndarray, eliteness: float) -> np.ndarray:
+    """Map costs ``(..., K)`` to weights summing to 1 over the last axis.
+
+    Costs are normalised to ``[0, 1]`` per row; ``w = exp(-h c)``. A row of equal
+    costs gets equal weights.
+    """
+    low = costs.min(axis=-1, keepdims=True)
+    span = costs.max(axis=-1, keepdims=True) - low
+    normalised = np.divide(costs - low, span, out=np.zeros_like(costs), where=span > 0)
+    weights = np.exp(-eliteness * normalised)
+    return weights / weights.sum(axis=-1, keepdims=True)
+
+
+class PIBB:
+    """PI^BB over a batch of G independent tasks, ask/tell style.
+
+    Parameters
+    ----------
+    mean
+        Initial parameters, shape ``(B, N)`` for one task or ``(G, B, N)``.
+    settings
+        :class:`PIBBSettings`; keyword arguments build one if omitted.
+    seed
+        Seed or :class:`numpy.random.Generator` for the samples.
+    covariance
+        Optional initial covariance blocks in the layout of :attr:`covariance`;
+        ``settings.initial_covariance * I`` by default.
+
+    Examples
+    --------
+    >>> optimiser = PIBB(np.zeros((3, 2)), seed=0)
+    >>> samples = optimiser.ask()          # (K, B, N) = (20, 3, 2)
+    >>> optimiser.tell((samples ** 2).sum(axis=(-1, -2)))
+    >>> optimiser.mean.shape
+    (3, 2)
+    """
+
+    def __init__(
+        self,
+        mean: np.ndarray,
+        settings: PIBBSettings | None = None,
+        seed: int | np.random.Generator | None = None,
+        covariance: np.ndarray | None = None,
+        **kwargs: Any,
+    ) -> None:
+        if settings is not None and kwargs:
+            raise ConfigurationError("give either settings= or keyword settings, not both")
+        self.settings = settings if settings is not None else PIBBSettings.from_kwargs(**kwargs)
+        mean = np.asarray(mean, dtype=float)
+        if mean.ndim not in (2, 3):
+            raise ConfigurationError(f"mean must have shape (B, N) or (G, B, N), got {mean.shape}")
+        self.single = mean.ndim == 2
+        mean = mean[None] if self.single else mean
+        self.n_tasks, self.n_basis, self.n_joints = mean.shape
+        self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        # Internal layout: joint-major parameter groups, (G, groups, group_size).
+        if self.settings.structure == "full":
+            self._groups, self._size = 1, self.n_basis * self.n_joints
+        else:
+            self._groups, self._size = self.n_joints, self.n_basis
+        self._mean = np.ascontiguousarray(mean.transpose(0, 2, 1)).reshape(
+            self.n_tasks, self._groups, self._size
+        )
+        self._diagonal = self.settings.structure == "diagonal"
+        if covariance is None:
+            block = self.settings.initial_covariance
+            if self._diagonal:
+                covariance = np.full((self.n_tasks, self._groups, self._size), block)
+            else:
+                covariance = np.broadcast_to(
+                    block * np.eye(self._size), (self.n_tasks, self._groups, self._size, self._size)
+                ).copy()
+        self._set_covariance(np.asarray(covariance, dtype=float))
+        self.updates_done = np.zeros(self.n_tasks, dtype=int)
+        self.active = np.ones(self.n_tasks, dtype=bool)
+        self._pending: tuple[np.ndarray, np.ndarray] | None = None
+
+    # ------------------------------------------------------------------ views
+    def _to_theta(self, internal: np.ndarray) -> np.ndarray:
+        """(..., groups, size) -> (..., B, N)."""
+        lead = internal.shape[:-2]
+        return internal.reshape(*lead, self.n_joints, self.n_basis).swapaxes(-1, -2)
+
+    def _from_theta(self, theta: np.ndarray) -> np.ndarray:
+        lead = theta.shape[:-2]
+        return theta.swapaxes(-1, -2).reshape(*lead, self._groups, self._size)
+
+    @property
+    def mean(self) -> np.ndarray:
+        """Current mean, ``(B, N)`` or ``(G, B, N)``."""
+        theta = self._to_theta(self._mean)
+        return theta[0] if self.single else theta
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """Covariance blocks: ``(G, N, B)`` variances (diagonal), ``(G, N, B, B)``
+        (per_joint) or ``(G, 1, BN, BN)`` (full, joint-major order)."""
+        return self._covariance
+
+    def exploration(self) -> np.ndarray:
+        """Largest eigenvalue of each joint's B x B covariance block, ``(G, N)``
+        (``(N,)`` for a single task)."""
+        if self._diagonal:
+            magnitude = self._covariance.max(axis=-1)
+        elif self.settings.structure == "per_joint":
+            magnitude = self._eigenvalues.max(axis=-1)
+        else:
+            b = self.n_basis
+            full = self._covariance[:, 0]
+            blocks = np.stack(
+                [full[:, n * b : (n + 1) * b, n * b : (n + 1) * b] for n in range(self.n_joints)],
+                axis=1,
+            )
+            magnitude = np.linalg.eigvalsh(blocks).max(axis=-1)
+        return magnitude[0] if self.single else magnitude
+
+    # ---------------------------------------------------------------- bounds
+    def _set_covariance(self, covariance: np.ndarray, index: Any = slice(None)) -> None:
+        s = self.settings
+        if self._diagonal:
+            top = np.minimum(covariance.max(axis=-1, keepdims=True), s.max_eigenvalue)
+            low = np.maximum(s.min_eigenvalue, s.min_relative_eigenvalue * top)
+            bounded = np.clip(covariance, low, s.max_eigenvalue)
+            if isinstance(index, slice):
+                self._covariance = bounded
+                self._factor = np.sqrt(bounded)
+            else:
+                self._covariance[index] = bounded
+                self._factor[index] = np.sqrt(bounded)
+            return
+        covariance = 0.5 * (covariance + covariance.swapaxes(-1, -2))
+        values, vectors = np.linalg.eigh(covariance)
+        top = np.minimum(values.max(axis=-1, keepdims=True), s.max_eigenvalue)
+        low = np.maximum(s.min_eigenvalue, s.min_relative_eigenvalue * top)
+        values = np.clip(values, low, s.max_eigenvalue)
+        bounded = (vectors * values[..., None, :]) @ vectors.swapaxes(-1, -2)
+        factor = vectors * np.sqrt(values)[..., None, :]
+        if isinstance(index, slice):
+            self._covariance, self._factor, self._eigenvalues = bounded, factor, values
+        else:
+            self._covariance[index] = bounded
+            self._factor[index] = factor
+            self._eigenvalues[index] = values
+
+    # -------------------------------------------------------------- ask/tell
+    def ask(self) -> np.ndarray:
+        """Samples for the next update of the active tasks.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(K, B, N)`` for a single task, ``(G_active, K, B, N)`` for a batch, with
+            ``G_active = active.sum()``, tasks in index order.
+        """
+        index = np.flatnonzero(self.active)
+        k = self.settings.rollouts
+        noise = self.rng.standard_normal((index.size, k, self._groups, self._size))
+        if self._diagonal:
+            offsets = self._factor[index][:, None] * noise
+        else:
+            offsets = np.einsum("gqij,gkqj->gkqi", self._factor[index], noise)
+        if self.settings.include_mean:
+            offsets[:, 0] = 0.0
+        samples = self._mean[index][:, None] + offsets
+        self._pending = (index, offsets)
+        thetas = self._to_theta(samples)
+        return thetas[0] if self.single else thetas
+
+    def tell(self, costs: np.ndarray, *, keep: np.ndarray | None = None) -> None:
+        """Update mean and covariance of the tasks sampled by the last :meth:`ask`.
+
+        Parameters
+        ----------
+        costs
+            Cost of each sample, ``(K,)`` for a single task or ``(G_active, K)``.
+        keep
+            Optional boolean mask over the asked tasks: only those are updated (the
+            others keep their distribution, e.g. because they just stopped).
+        """
+        if self._pending is None:
+            raise RuntimeError("tell() needs a preceding ask()")
+        index, offsets = self._pending
+        self._pending = None
+        costs = np.asarray(costs, dtype=float).reshape(index.size, self.settings.rollouts)
+        if not np.all(np.isfinite(costs)):
+            raise ValueError("costs must be finite")
+        if keep is not None:
+            keep = np.asarray(keep, dtype=bool)
+            index, offsets, costs = index[keep], offsets[keep], costs[keep]
+        if index.size == 0:
+            return
+        weights = cost_weights(costs, self.settings.eliteness)
+        self._mean[index] += np.einsum("gk,gkqi->gqi", weights, offsets)
+        mode = self.settings.covariance
+        if mode == "adapt":
+            if self._diagonal:
+                updated = np.einsum("gk,gkqi->gqi", weights, offsets**2)
+            else:
+                updated = np.einsum("gk,gkqi,gkqj->gqij", weights, offsets, offsets)
+            self._set_covariance(updated, index)
+        elif mode == "decay":
+            self._set_covariance(self._covariance[index] * self.settings.decay, index)
+        self.updates_done[index] += 1
+
+    def stop(self, mask: np.ndarray) -> None:
+        """Deactivate tasks (boolean mask or indices over all G tasks)."""
+        self.active[mask] = False
+
+    # ------------------------------------------------------------------ state
+    def state(self) -> dict[str, Any]:
+        """Plain-data state (arrays and the generator state) for saving/resuming."""
+        return {
+            "mean": self.mean.copy(),
+            "covariance": self._covariance.copy(),
+            "updates_done": self.updates_done.copy(),
+            "active": self.active.copy(),
+            "rng": self.rng.bit_generator.state,
+            "settings": self.settings.to_dict(),
+        }
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any]) -> PIBB:
+        """Rebuild an optimiser saved with :meth:`state`."""
+        settings = PIBBSettings(**state["settings"])
+        rng = np.random.default_rng()
+        rng.bit_generator.state = state["rng"]
+        optimiser = cls(state["mean"], settings=settings, seed=rng, covariance=state["covariance"])
+        optimiser.updates_done = np.asarray(state["updates_done"]).copy()
+        optimiser.active = np.asarray(state["active"]).copy()
+        return optimiser

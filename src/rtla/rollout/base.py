@@ -1,0 +1,57 @@
+"""The roll-out interface: from policy parameters to where the arm ends up.
+
+A roll-out executes the open-loop policy ``q''(t) = theta^T g(t)`` from a start
+configuration at rest for the duration T. Implementations: the kinematic
+stepped reference and its closed form (:mod:`rtla.rollout.kinematic`); a dynamic
+simulator can implement the same two methods.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from rtla.policy import RBFBasis
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A roll-out sampled on the time grid ``t_k = k dt``, ``k = 0..M``.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Times in seconds, shape ``(M + 1,)``.
+    q, qd, qdd : numpy.ndarray
+        Joint angles (rad), velocities (rad/s) and accelerations (rad/s^2), each of
+        shape ``(..., M + 1, N)``. ``qdd[k]`` is the policy output at ``t_k``; the
+        step from ``t_{k-1}`` to ``t_k`` applies ``qdd[k]`` (semi-implicit Euler),
+        so ``qdd[0]`` is reported but not integrated.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+
+    @property
+    def final_configuration(self) -> np.ndarray:
+        """``q(T)``, shape ``(..., N)``."""
+        return self.q[..., -1, :]
+
+
+@runtime_checkable
+class Rollout(Protocol):
+    """Executes reach policies. ``thetas`` have shape ``(..., B, N)``."""
+
+    basis: RBFBasis
+
+    def final_configuration(self, thetas: np.ndarray, start: np.ndarray) -> np.ndarray:
+        """``q(T)`` for each theta, shape ``(..., N)``; ``start`` broadcasts as ``(..., N)``."""
+        ...
+
+    def trajectory(self, thetas: np.ndarray, start: np.ndarray) -> Trajectory:
+        """The whole roll-out on the time grid."""
+        ...

@@ -1,0 +1,112 @@
+"""Kinematic roll-outs: a stepped reference and its exact closed form.
+
+Semi-implicit Euler from rest, with ``qdd_k = theta^T g(t_k)``:
+
+    qd_k = qd_{k-1} + dt qdd_k,    q_k = q_{k-1} + dt qd_k,    k = 1..M.
+
+Unrolling the two sums gives ``q_M = q_0 + dt^2 sum_{j=1..M} (M - j + 1) qdd_j``, so
+the final configuration is linear in theta:
+
+    q(T) = q_0 + theta^T h,    h = dt^2 sum_{j=1..M} (M - j + 1) g(t_j),
+
+and the acceleration cost of eq. 2-3 summed over the applied steps is a
+quadratic form, ``sum_k dt qdd_k^T W qdd_k = dt sum_n W_n theta_n^T (G^T G) theta_n``
+with ``G`` the basis matrix on ``t_1..t_M``. :class:`ClosedFormRollout` uses these;
+:class:`SteppedRollout` integrates step by step and is the reference the tests
+compare against.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import numpy as np
+
+from rtla.policy import RBFBasis
+from rtla.rollout.base import Trajectory
+
+
+class SteppedRollout:
+    """Reference roll-out: integrates every time step (vectorised over samples).
+
+    Parameters
+    ----------
+    basis
+        The basis functions (T, dt, B).
+    """
+
+    def __init__(self, basis: RBFBasis) -> None:
+        self.basis = basis
+
+    def trajectory(self, thetas: np.ndarray, start: np.ndarray) -> Trajectory:
+        """Integrate the policy; arrays of shape ``(..., M + 1, N)``."""
+        thetas = np.asarray(thetas, dtype=float)
+        qdd = self.basis.accelerations(thetas)
+        dt = self.basis.step
+        q = np.empty_like(qdd)
+        qd = np.empty_like(qdd)
+        q_current = np.broadcast_to(np.asarray(start, dtype=float), qdd[..., 0, :].shape).copy()
+        qd_current = np.zeros_like(q_current)
+        q[..., 0, :] = q_current
+        qd[..., 0, :] = qd_current
+        for k in range(1, self.basis.n_steps + 1):
+            qd_current = qd_current + dt * qdd[..., k, :]
+            q_current = q_current + dt * qd_current
+            q[..., k, :] = q_current
+            qd[..., k, :] = qd_current
+        return Trajectory(t=self.basis.times, q=q, qd=qd, qdd=qdd)
+
+    def final_configuration(self, thetas: np.ndarray, start: np.ndarray) -> np.ndarray:
+        """``q(T)`` by stepping, shape ``(..., N)``."""
+        return self.trajectory(thetas, start).final_configuration
+
+    def weighted_square_acceleration(self, thetas: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        """``sum_k dt sum_n weights_n qdd_{k,n}^2`` over the applied steps, shape ``(...)``."""
+        qdd = self.basis.accelerations(np.asarray(thetas, dtype=float))[..., 1:, :]
+        return self.basis.step * np.einsum("...kn,n->...", qdd**2, np.asarray(weights, float))
+
+
+class ClosedFormRollout:
+    """Exact closed form of :class:`SteppedRollout` (same floating-point model).
+
+    Parameters
+    ----------
+    basis
+        The basis functions (T, dt, B).
+    """
+
+    def __init__(self, basis: RBFBasis) -> None:
+        self.basis = basis
+
+    @cached_property
+    def final_vector(self) -> np.ndarray:
+        """``h`` with ``q(T) = q_0 + theta^T h``, shape ``(B,)``."""
+        steps = self.basis.n_steps
+        multiplicity = np.arange(steps, 0, -1, dtype=float)  # M - j + 1 for j = 1..M
+        return self.basis.step**2 * (multiplicity @ self.basis.matrix[1:])
+
+    @cached_property
+    def gram(self) -> np.ndarray:
+        """``dt G^T G`` over the applied steps, shape ``(B, B)``."""
+        applied = self.basis.matrix[1:]
+        return self.basis.step * (applied.T @ applied)
+
+    def final_configuration(self, thetas: np.ndarray, start: np.ndarray) -> np.ndarray:
+        """``q(T) = q_0 + theta^T h``, shape ``(..., N)``."""
+        return np.asarray(start, dtype=float) + self.final_vector @ np.asarray(thetas, float)
+
+    def trajectory(self, thetas: np.ndarray, start: np.ndarray) -> Trajectory:
+        """The whole trajectory, by cumulative sums instead of a time loop."""
+        thetas = np.asarray(thetas, dtype=float)
+        dt = self.basis.step
+        qdd = self.basis.accelerations(thetas)
+        applied = qdd.copy()
+        applied[..., 0, :] = 0.0
+        qd = dt * np.cumsum(applied, axis=-2)
+        q = np.asarray(start, dtype=float)[..., None, :] + dt * np.cumsum(qd, axis=-2)
+        return Trajectory(t=self.basis.times, q=q, qd=qd, qdd=qdd)
+
+    def weighted_square_acceleration(self, thetas: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        """``dt sum_n weights_n theta_n^T G^T G theta_n``, shape ``(...)``."""
+        thetas = np.asarray(thetas, dtype=float)
+        return np.einsum("...bn,bc,...cn,n->...", thetas, self.gram, thetas, weights)

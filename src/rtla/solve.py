@@ -1,0 +1,235 @@
+"""The convenience loop: optimise a :class:`ReachTask` with PI^BB.
+
+``solve`` drives a :class:`rtla.pibb.PIBB` with the task's closed-form roll-outs.
+For a batch of tasks (goal of shape ``(G, p)``) every task is optimised at once and
+stops on its own (success, plateau or the update budget).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from rtla.errors import ConfigurationError
+from rtla.pibb import PIBB, PIBBSettings
+from rtla.task import ReachTask
+
+#: Called after every update with (update index, number of tasks still running).
+ProgressCallback = Callable[[int, int], None]
+
+
+@dataclass
+class SolveResult:
+    """What :func:`solve` found.
+
+    For a batch of G tasks every field gains a leading task axis and the history
+    arrays are ``(records, G, ...)``, NaN after a task stopped.
+
+    Attributes
+    ----------
+    theta : numpy.ndarray
+        The final mean, ``(B, N)``.
+    final_distance : float
+        ``||p(T) - p_goal||`` of ``theta`` (m).
+    success : bool
+        ``final_distance < R_c``.
+    cost : float
+        Cost of ``theta`` (eq. 3).
+    final_configuration, final_position : numpy.ndarray
+        ``q(T)`` (rad) and ``p(T)`` (m) of ``theta``.
+    updates : int
+        PI^BB updates performed.
+    convergence_radius : float
+        R_c (m).
+    history : dict of numpy.ndarray
+        Per record (record ``u`` describes the distribution before update ``u``; the
+        last one is the returned mean): ``cost`` and ``distance_m`` of the mean,
+        ``exploration`` (records x N, the largest eigenvalue per joint) and
+        ``rollouts`` (cumulative roll-outs evaluated).
+    wall_time_s : float
+        Time spent in :func:`solve`.
+    """
+
+    theta: np.ndarray
+    final_distance: Any
+    success: Any
+    cost: Any
+    final_configuration: np.ndarray
+    final_position: np.ndarray
+    updates: Any
+    convergence_radius: float
+    history: dict[str, np.ndarray] = field(repr=False)
+    wall_time_s: float = 0.0
+
+
+def solve(
+    task: ReachTask,
+    seed: int | np.random.Generator | None = None,
+    *,
+    initial_theta: np.ndarray | None = None,
+    initial_covariance: np.ndarray | None = None,
+    progress: ProgressCallback | None = None,
+    settings: PIBBSettings | None = None,
+    **pibb_settings: Any,
+) -> SolveResult:
+    """Optimise ``theta`` for ``task`` with PI^BB, from scratch (zeros) by default.
+
+    Parameters
+    ----------
+    task
+        A single task or a batch (goal/start with leading axis G).
+    seed
+        Seed or generator; the same seed gives the same result.
+    initial_theta
+        Start of the search, ``(B, N)`` or ``(G, B, N)``; zeros by default.
+    initial_covariance
+        Initial covariance blocks (see :attr:`rtla.pibb.PIBB.covariance`).
+    progress
+        Optional callback ``(update, n_running)`` after every update.
+    settings, **pibb_settings
+        :class:`rtla.pibb.PIBBSettings`, or its fields as keywords.
+
+    Returns
+    -------
+    SolveResult
+
+    Examples
+    --------
+    >>> import rtla
+    >>> task = rtla.ReachTask(rtla.arm_from_spec("human"), goal=(0.0, 0.5))
+    >>> result = rtla.solve(task, seed=0)
+    >>> bool(result.success)
+    True
+    """
+    started = time.perf_counter()
+    if settings is not None and pibb_settings:
+        raise ConfigurationError("give either settings= or keyword PI^BB settings, not both")
+    settings = settings if settings is not None else PIBBSettings.from_kwargs(**pibb_settings)
+    if len(task.task_shape) > 1:
+        raise ConfigurationError(f"solve() takes one task or a 1-D batch, got {task.task_shape}")
+    single = task.task_shape == ()
+    n_tasks = 1 if single else task.task_shape[0]
+    batch = task if not single else _as_batch(task)
+    if initial_theta is None:
+        initial_theta = np.zeros((n_tasks, *task.theta_shape))
+    else:
+        initial_theta = np.asarray(initial_theta, dtype=float)
+        initial_theta = np.broadcast_to(initial_theta, (n_tasks, *task.theta_shape)).copy()
+    optimiser = PIBB(initial_theta, settings=settings, seed=seed, covariance=initial_covariance)
+
+    records = settings.updates + 1
+    n = task.n_joints
+    history = {
+        "cost": np.full((records, n_tasks), np.nan),
+        "distance_m": np.full((records, n_tasks), np.nan),
+        "exploration": np.full((records, n_tasks, n), np.nan),
+        "rollouts": np.full((records, n_tasks), np.nan),
+    }
+    rollouts = np.zeros(n_tasks)
+    last_record = np.zeros(n_tasks, dtype=int)
+    final = {
+        "cost": np.zeros(n_tasks),
+        "distance": np.zeros(n_tasks),
+        "final_configuration": np.zeros((n_tasks, n)),
+        "final_position": np.zeros((n_tasks, task.arm.dim)),
+    }
+    theta_out = initial_theta.copy()
+    plateau = settings.plateau_updates
+
+    for update in range(records):
+        index = np.flatnonzero(optimiser.active)
+        if index.size == 0:
+            break
+        sub = batch.subset(index)
+        exploration = optimiser.exploration()[index]
+        if update < settings.updates:
+            samples = optimiser.ask()
+            evaluated = samples
+            if not settings.include_mean:
+                mean = optimiser._to_theta(optimiser._mean[index])[:, None]
+                evaluated = np.concatenate([mean, samples], axis=1)
+            outcome = sub.evaluate(evaluated)
+            mean_outcome = {key: value[:, 0] for key, value in outcome.items()}
+            rollouts[index] += evaluated.shape[1]
+        else:
+            mean_theta = optimiser._to_theta(optimiser._mean[index])
+            mean_outcome = sub.evaluate(mean_theta)
+            rollouts[index] += 1
+        history["cost"][update, index] = mean_outcome["cost"]
+        history["distance_m"][update, index] = mean_outcome["distance"]
+        history["exploration"][update, index] = exploration
+        history["rollouts"][update, index] = rollouts[index]
+        last_record[index] = update
+
+        finished = np.full(index.size, update >= settings.updates)
+        if settings.stop_on_success:
+            finished |= mean_outcome["distance"] < task.radius
+        if plateau and update >= plateau:
+            before = history["cost"][update - plateau, index]
+            now = mean_outcome["cost"]
+            finished |= (before - now) <= settings.plateau_tolerance * np.abs(before)
+        done = index[finished]
+        if done.size:
+            theta_out[done] = optimiser._to_theta(optimiser._mean[done])
+            for key in final:
+                final[key][done] = mean_outcome[key][finished]
+            optimiser.stop(done)
+        if update < settings.updates:
+            optimiser.tell(
+                outcome["cost"][:, 1:] if not settings.include_mean else outcome["cost"],
+                keep=~finished,
+            )
+        if progress is not None:
+            progress(update, int(optimiser.active.sum()))
+
+    used = int(last_record.max()) + 1
+    history = {key: value[:used] for key, value in history.items()}
+    success = final["distance"] < task.radius
+    result = SolveResult(
+        theta=theta_out,
+        final_distance=final["distance"],
+        success=success,
+        cost=final["cost"],
+        final_configuration=final["final_configuration"],
+        final_position=final["final_position"],
+        updates=last_record.copy(),
+        convergence_radius=task.radius,
+        history=history,
+        wall_time_s=time.perf_counter() - started,
+    )
+    if single:
+        return _squeeze(result)
+    return result
+
+
+def _as_batch(task: ReachTask) -> ReachTask:
+    """View a single task as a batch of one."""
+    return task.subset(np.array([0])) if task.task_shape else _single_to_batch(task)
+
+
+def _single_to_batch(task: ReachTask) -> ReachTask:
+    sub = object.__new__(ReachTask)
+    sub.__dict__.update(task.__dict__)
+    sub.goal = task.goal[None]
+    sub.start = task.start[None]
+    sub.task_shape = (1,)
+    return sub
+
+
+def _squeeze(result: SolveResult) -> SolveResult:
+    return SolveResult(
+        theta=result.theta[0],
+        final_distance=float(result.final_distance[0]),
+        success=bool(result.success[0]),
+        cost=float(result.cost[0]),
+        final_configuration=result.final_configuration[0],
+        final_position=result.final_position[0],
+        updates=int(result.updates[0]),
+        convergence_radius=result.convergence_radius,
+        history={key: value[:, 0] for key, value in result.history.items()},
+        wall_time_s=result.wall_time_s,
+    )

@@ -1,0 +1,297 @@
+"""The reach task: one arm, a start configuration and a goal (or a batch of them).
+
+A :class:`ReachTask` turns policy parameters ``theta`` of shape ``(B, N)`` into the
+final configuration, the final end-effector position and the cost of eq. 1-3. All
+methods are batched: ``thetas`` of shape ``(*task_shape, *sample_shape, B, N)``
+give results of shape ``(*task_shape, *sample_shape)``, where ``task_shape`` is the
+batch shape of the goals/starts (``()`` for a single task).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from rtla._validate import finite_array, positive
+from rtla.arms.base import Arm
+from rtla.cost import CostWeights, acceleration_cost, comfort_cost, joint_weights, reach_cost
+from rtla.errors import ConfigurationError
+from rtla.policy import RBFBasis
+from rtla.rollout.base import Rollout, Trajectory
+from rtla.rollout.kinematic import ClosedFormRollout, SteppedRollout
+
+
+@dataclass(frozen=True)
+class ReachSettings:
+    """Everything that defines a reach besides arm, start and goal.
+
+    Parameters
+    ----------
+    n_basis, duration, dt, width
+        The basis functions, see :class:`rtla.policy.RBFBasis` (B = 5, T = 0.5 s,
+        dt = 1/50 s by default, as in the PDFF study).
+    reach_weight, comfort_weight, acceleration_weight
+        Cost weights, see :class:`rtla.cost.CostWeights`.
+    radius
+        Convergence radius R_c in metres; ``None`` for 1 % of the arm's reach.
+    allow_unreachable
+        Accept goals outside the reachable set (the optimiser then gets as close
+        as it can); by default such a goal is an error.
+    """
+
+    n_basis: int = 5
+    duration: float = 0.5
+    dt: float = 1.0 / 50.0
+    width: float | None = None
+    reach_weight: float = 1e4
+    comfort_weight: float = 1.0
+    acceleration_weight: float = 1e-5
+    radius: float | None = None
+    allow_unreachable: bool = False
+
+    def __post_init__(self) -> None:
+        self.basis()  # validates B, T, dt, width
+        self.cost_weights()
+        if self.radius is not None:
+            positive(self.radius, "radius (R_c)")
+
+    @classmethod
+    def from_kwargs(cls, **settings: Any) -> ReachSettings:
+        """Build from keyword arguments, naming any unknown one."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(settings) - known)
+        if unknown:
+            raise ConfigurationError(
+                f"unknown reach setting(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
+            )
+        return cls(**settings)
+
+    def basis(self) -> RBFBasis:
+        """The basis functions these settings describe."""
+        return RBFBasis(self.n_basis, self.duration, self.dt, self.width)
+
+    def cost_weights(self) -> CostWeights:
+        """The cost weights these settings describe."""
+        return CostWeights(self.reach_weight, self.comfort_weight, self.acceleration_weight)
+
+    def convergence_radius(self, arm: Arm) -> float:
+        """R_c for ``arm`` (m)."""
+        return float(self.radius) if self.radius is not None else 0.01 * arm.reach
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data form (for JSON metadata)."""
+        return asdict(self)
+
+
+class ReachTask:
+    """Reach from ``start`` (at rest) to ``goal`` within the duration T.
+
+    Parameters
+    ----------
+    arm
+        The arm model (e.g. :class:`rtla.PlanarArm`).
+    goal
+        Goal position(s) in the world frame, shape ``(p,)`` or ``(*task_shape, p)``.
+    start
+        Start configuration(s) in rad, shape ``(N,)`` or ``(*task_shape, N)``;
+        ``None`` for the arm's default start.
+    rollout
+        How to execute a policy; the exact kinematic closed form by default.
+    **settings
+        Fields of :class:`ReachSettings` (``n_basis``, ``duration``, ``dt``,
+        ``reach_weight``, ``radius``, ...); unknown names raise ``ValueError``.
+
+    Examples
+    --------
+    >>> import rtla
+    >>> task = rtla.ReachTask(rtla.arm_from_spec("planar:0.5,0.3,0.2"), goal=(0.4, 0.5))
+    >>> task.cost(np.zeros((task.n_basis, 3))).round(3)  # stretched arm, 0.78 m away
+    np.float64(6100.0)
+    """
+
+    def __init__(
+        self,
+        arm: Arm,
+        goal: Any,
+        start: Any = None,
+        *,
+        rollout: Rollout | None = None,
+        settings: ReachSettings | None = None,
+        **kwargs: Any,
+    ) -> None:
+        if settings is not None and kwargs:
+            raise ConfigurationError("give either settings= or keyword settings, not both")
+        self.settings = settings if settings is not None else ReachSettings.from_kwargs(**kwargs)
+        self.arm = arm
+        goal = finite_array(goal, "goal", last_dim=arm.dim)
+        start = arm.default_start() if start is None else start
+        start = finite_array(start, "start", last_dim=arm.n_joints)
+        try:
+            self.task_shape = np.broadcast_shapes(goal.shape[:-1], start.shape[:-1])
+        except ValueError:
+            raise ConfigurationError(
+                f"goal batch {goal.shape[:-1]} and start batch {start.shape[:-1]} do not match"
+            ) from None
+        if not self.settings.allow_unreachable:
+            outside = np.asarray(arm.distance_outside(goal))
+            if np.any(outside > 0):
+                worst = int(np.argmax(outside.reshape(-1)))
+                bad = goal.reshape(-1, arm.dim)[worst]
+                raise ConfigurationError(
+                    f"goal {np.round(bad, 6).tolist()} is {outside.reshape(-1)[worst]:.4g} m "
+                    f"outside the reachable set of {arm.spec} (allow_unreachable / "
+                    "--allow-unreachable to optimise anyway)"
+                )
+        self.goal = goal
+        self.start = start
+        self.basis = self.settings.basis()
+        self.weights = self.settings.cost_weights()
+        self.rollout = rollout if rollout is not None else ClosedFormRollout(self.basis)
+        self.radius = self.settings.convergence_radius(arm)
+
+    # ------------------------------------------------------------------ shape
+    @property
+    def n_basis(self) -> int:
+        """Number B of basis functions per joint."""
+        return self.basis.n_basis
+
+    @property
+    def n_joints(self) -> int:
+        """Number N of joints."""
+        return self.arm.n_joints
+
+    @property
+    def theta_shape(self) -> tuple[int, int]:
+        """Shape ``(B, N)`` of one policy's parameters."""
+        return (self.n_basis, self.n_joints)
+
+    def __repr__(self) -> str:
+        shape = f", tasks={self.task_shape}" if self.task_shape else ""
+        return f"ReachTask(arm={self.arm.spec!r}, goal={self.goal.tolist()}{shape})"
+
+    def subset(self, index: Any) -> ReachTask:
+        """The tasks ``index`` selects (batched tasks only), same settings and roll-out."""
+        goal = np.broadcast_to(self.goal, (*self.task_shape, self.arm.dim))[index]
+        start = np.broadcast_to(self.start, (*self.task_shape, self.n_joints))[index]
+        sub = object.__new__(ReachTask)
+        sub.__dict__.update(self.__dict__)  # settings, basis, roll-out and cached matrices
+        sub.goal, sub.start = goal, start
+        sub.task_shape = np.broadcast_shapes(goal.shape[:-1], start.shape[:-1])
+        return sub
+
+    # ------------------------------------------------------------ evaluation
+    def _check_thetas(self, thetas: Any) -> np.ndarray:
+        thetas = np.asarray(thetas, dtype=float)
+        if thetas.shape[-2:] != self.theta_shape:
+            raise ConfigurationError(
+                f"thetas must end in shape (B, N) = {self.theta_shape}, got {thetas.shape}"
+            )
+        lead = thetas.shape[:-2]
+        if lead[: len(self.task_shape)] != self.task_shape:
+            raise ConfigurationError(
+                f"thetas {thetas.shape} must start with the task shape {self.task_shape}"
+            )
+        return thetas
+
+    def _expand(self, array: np.ndarray, thetas: np.ndarray) -> np.ndarray:
+        """Insert sample axes after the task axes of goal/start."""
+        extra = thetas.ndim - 2 - len(self.task_shape)
+        batch = array.shape[:-1]
+        return array.reshape(*batch, *([1] * extra), array.shape[-1]) if batch else array
+
+    @cached_property
+    def _fused(self) -> np.ndarray | None:
+        """Matrix mapping flattened theta to [q(T) - q0, sqrt-weighted accelerations]."""
+        if not isinstance(self.rollout, ClosedFormRollout):
+            return None
+        gram = self.rollout.gram
+        values, vectors = np.linalg.eigh(gram)
+        root = (vectors * np.sqrt(np.clip(values, 0.0, None))).T  # root.T @ root = gram
+        scale = np.sqrt(self.weights.acceleration_weight * joint_weights(self.n_joints))
+        n = self.n_joints
+        displacement = np.kron(self.rollout.final_vector[:, None], np.eye(n))
+        acceleration = np.kron(root.T, np.diag(scale))
+        return np.ascontiguousarray(np.hstack([displacement, acceleration]))
+
+    def evaluate(self, thetas: Any) -> dict[str, np.ndarray]:
+        """Everything about the roll-outs of ``thetas`` in one pass.
+
+        Returns
+        -------
+        dict
+            ``cost`` (eq. 3), ``reach``, ``comfort`` and ``acceleration`` cost terms,
+            ``distance`` (m), each of shape ``(...)``, and ``final_configuration``
+            ``(..., N)`` and ``final_position`` ``(..., p)``.
+        """
+        thetas = self._check_thetas(thetas)
+        start = self._expand(self.start, thetas)
+        goal = self._expand(self.goal, thetas)
+        fused = self._fused
+        n = self.n_joints
+        if fused is not None:
+            lead = thetas.shape[:-2]
+            flat = thetas.reshape(-1, thetas.shape[-2] * n) @ fused
+            final_q = start + flat[:, :n].reshape(*lead, n)
+            acceleration = np.einsum("ij,ij->i", flat[:, n:], flat[:, n:]).reshape(lead)
+        else:
+            final_q = self.rollout.final_configuration(thetas, start)
+            acceleration = (
+                self.weights.acceleration_weight
+                * self.rollout.weighted_square_acceleration(thetas, joint_weights(n))
+            )
+        final_position = self.arm.forward(final_q)
+        squared = np.sum((final_position - goal) ** 2, axis=-1)
+        reach = self.weights.reach_weight * squared
+        comfort = comfort_cost(final_q, self.weights)
+        return {
+            "cost": reach + comfort + acceleration,
+            "reach": reach,
+            "comfort": comfort,
+            "acceleration": acceleration,
+            "distance": np.sqrt(squared),
+            "final_configuration": final_q,
+            "final_position": final_position,
+        }
+
+    def cost(self, thetas: Any) -> np.ndarray:
+        """Total cost J of eq. 3 for each theta, shape ``(...)``."""
+        return self.evaluate(thetas)["cost"]
+
+    def final_configuration(self, thetas: Any) -> np.ndarray:
+        """``q(T)``, shape ``(..., N)``."""
+        thetas = self._check_thetas(thetas)
+        return self.rollout.final_configuration(thetas, self._expand(self.start, thetas))
+
+    def final_position(self, thetas: Any) -> np.ndarray:
+        """End-effector position at T in the world frame, shape ``(..., p)``."""
+        return self.arm.forward(self.final_configuration(thetas))
+
+    def distance(self, thetas: Any) -> np.ndarray:
+        """``||p(T) - p_goal||`` in metres, shape ``(...)``."""
+        thetas = self._check_thetas(thetas)
+        goal = self._expand(self.goal, thetas)
+        return np.linalg.norm(self.final_position(thetas) - goal, axis=-1)
+
+    def success(self, thetas: Any) -> np.ndarray:
+        """Task completion ``||p(T) - p_goal|| < R_c``, shape ``(...)``."""
+        return self.distance(thetas) < self.radius
+
+    def trajectory(self, theta: Any) -> Trajectory:
+        """The roll-out of ``theta`` on the time grid (t, q, qd, qdd)."""
+        thetas = self._check_thetas(theta)
+        return self.rollout.trajectory(thetas, self._expand(self.start, thetas))
+
+    def reference_cost(self, thetas: Any) -> np.ndarray:
+        """Cost of eq. 1-3 from a stepped trajectory (slow; the reference for tests)."""
+        thetas = self._check_thetas(thetas)
+        trajectory = SteppedRollout(self.basis).trajectory(thetas, self._expand(self.start, thetas))
+        final_q = trajectory.final_configuration
+        final_position = self.arm.forward(final_q)
+        return (
+            reach_cost(final_position, self._expand(self.goal, thetas), self.weights)
+            + comfort_cost(final_q, self.weights)
+            + acceleration_cost(trajectory.qdd, self.basis.step, self.weights)
+        )
