@@ -164,6 +164,6 @@ def write_outputs(
         ),
     )
     if plots:
-        from rtla import plots as figures
+        from rtla.plots.reach import save_reach_figures
 
-        figures.save_reach_figures(out, task, result)
+        save_reach_figures(out, task, result)
