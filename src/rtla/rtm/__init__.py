@@ -1,0 +1,28 @@
+"""Reach task models: ``(q_S, p_goal) -> theta`` behind one interface.
+
+:class:`ReachTaskModel` is the interface (batched ``predict``, ``fit``, ``arrays`` /
+``config`` / ``from_config``); :func:`save_model` / :func:`load_model` read and write
+model directories (``model.npz`` + ``model.json``); :func:`refine` runs a few PI^BB
+updates from a prediction. A model module registers its class with
+:func:`register_model`; add one import line below for each model module so that
+:func:`load_model` knows its kind.
+"""
+
+from rtla.rtm import nearest as _nearest  # noqa: F401  (registers "nearest")
+from rtla.rtm.base import MODEL_KINDS, ReachTaskModel, model_class, register_model
+from rtla.rtm.io import load_model, read_model_json, save_model
+from rtla.rtm.nearest import NearestNeighbourRTM
+from rtla.rtm.refine import refine, refine_settings
+
+__all__ = [
+    "MODEL_KINDS",
+    "NearestNeighbourRTM",
+    "ReachTaskModel",
+    "load_model",
+    "model_class",
+    "read_model_json",
+    "refine",
+    "refine_settings",
+    "register_model",
+    "save_model",
+]

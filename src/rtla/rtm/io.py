@@ -1,0 +1,167 @@
+"""Model files: ``model.npz`` (arrays) + ``model.json`` (human-readable metadata).
+
+A model directory holds
+
+``model.npz``
+    The arrays of :meth:`ReachTaskModel.arrays`, written with :func:`numpy.savez` and
+    read with ``allow_pickle=False`` (loading never executes code from the file).
+``model.json``
+    ``format`` (``"rtla-model"``), ``format_version``, ``kind``, ``arm`` (the arm spec),
+    ``reach_settings`` (:meth:`rtla.ReachSettings.to_dict`), ``config`` (the model's
+    hyper-parameters), ``arrays`` (names, shapes, dtypes), ``package_version``,
+    ``created`` (UTC, ISO 8601) and whatever the caller adds (``pibb_settings`` used to
+    produce the training data, ``training_data`` summary, ...).
+
+Both files are written to temporary names and renamed, so a crash never leaves a
+half-written model behind.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rtla.errors import ConfigurationError
+from rtla.rtm.base import ReachTaskModel, model_class, rebuild_settings
+
+MODEL_FORMAT = "rtla-model"
+MODEL_FORMAT_VERSION = 1
+MODEL_JSON = "model.json"
+MODEL_NPZ = "model.npz"
+
+#: Keys of model.json that save_model owns; metadata may not override them.
+_RESERVED = {"format", "format_version", "kind", "arm", "reach_settings", "config", "arrays"}
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating | float):
+        number = float(value)
+        return number if np.isfinite(number) else None
+    return value
+
+
+def model_metadata(model: ReachTaskModel, metadata: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The ``model.json`` content for ``model`` (see the module docstring)."""
+    from rtla import __version__
+
+    arrays = model.arrays()
+    extra = dict(metadata or {})
+    clash = sorted(set(extra) & _RESERVED)
+    if clash:
+        raise ValueError(f"metadata may not set reserved key(s) {clash}")
+    return _jsonable(
+        {
+            "format": MODEL_FORMAT,
+            "format_version": MODEL_FORMAT_VERSION,
+            "kind": model.kind,
+            "arm": model.arm.spec,
+            "reach_settings": model.settings.to_dict(),
+            "config": model.config(),
+            "arrays": {
+                name: {"shape": list(np.shape(a)), "dtype": str(np.asarray(a).dtype)}
+                for name, a in arrays.items()
+            },
+            "package_version": extra.pop("package_version", __version__),
+            "created": extra.pop("created", datetime.now(UTC).isoformat(timespec="seconds")),
+            **extra,
+        }
+    )
+
+
+def save_model(
+    model: ReachTaskModel, directory: str | os.PathLike[str], metadata: dict[str, Any] | None = None
+) -> Path:
+    """Write ``model`` to ``directory`` (created if needed); returns the directory.
+
+    Parameters
+    ----------
+    model
+        Any registered :class:`ReachTaskModel`.
+    directory
+        Target directory; existing model files in it are replaced.
+    metadata
+        Extra JSON-able entries for ``model.json``, e.g. ``pibb_settings`` and
+        ``training_data`` (a summary: number of tasks, strategy, seed, ...).
+    """
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    arrays = {name: np.asarray(value) for name, value in model.arrays().items()}
+    for name, value in arrays.items():
+        if value.dtype == object:
+            raise TypeError(f"array {name!r} has dtype object; model arrays must be numeric")
+    document = model_metadata(model, metadata)
+    npz_tmp = directory / (MODEL_NPZ + ".tmp")
+    with npz_tmp.open("wb") as handle:
+        np.savez(handle, **arrays)
+        handle.flush()
+        os.fsync(handle.fileno())
+    json_tmp = directory / (MODEL_JSON + ".tmp")
+    json_tmp.write_text(json.dumps(document, indent=2, allow_nan=False) + "\n")
+    os.replace(npz_tmp, directory / MODEL_NPZ)
+    os.replace(json_tmp, directory / MODEL_JSON)
+    return directory
+
+
+def read_model_json(directory: str | os.PathLike[str]) -> dict[str, Any]:
+    """The parsed ``model.json`` of a model directory (checked for format and version)."""
+    directory = Path(directory)
+    path = directory / MODEL_JSON
+    if not path.is_file():
+        raise ConfigurationError(f"{directory} is not a model directory (no {MODEL_JSON})")
+    try:
+        document = json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise ConfigurationError(f"{path} is not valid JSON: {error}") from None
+    if not isinstance(document, dict) or document.get("format") != MODEL_FORMAT:
+        raise ConfigurationError(f"{path} is not an rtla model file (format != {MODEL_FORMAT!r})")
+    version = document.get("format_version")
+    if not isinstance(version, int) or version > MODEL_FORMAT_VERSION:
+        raise ConfigurationError(
+            f"{path} has model format version {version!r}; this rtla reads up to "
+            f"{MODEL_FORMAT_VERSION} (upgrade rtla)"
+        )
+    for key in ("kind", "arm", "reach_settings", "config"):
+        if key not in document:
+            raise ConfigurationError(f"{path} lacks the entry {key!r}")
+    return document
+
+
+def load_model(directory: str | os.PathLike[str]) -> ReachTaskModel:
+    """Load a model written by :func:`save_model`.
+
+    The arrays are read with ``allow_pickle=False``; the arm is rebuilt from its spec
+    and the settings from ``reach_settings``. ``model.metadata`` holds ``model.json``.
+    """
+    from rtla.arms import arm_from_spec
+
+    directory = Path(directory)
+    document = read_model_json(directory)
+    cls = model_class(document["kind"])
+    arm = arm_from_spec(document["arm"])
+    settings = rebuild_settings(document["reach_settings"])
+    npz = directory / MODEL_NPZ
+    if not npz.is_file():
+        raise ConfigurationError(f"{directory} lacks {MODEL_NPZ}")
+    try:
+        with np.load(npz, allow_pickle=False) as data:
+            arrays = {name: data[name] for name in data.files}
+    except ValueError as error:
+        raise ConfigurationError(f"{npz} cannot be read without pickle: {error}") from None
+    model = cls.from_config(document["config"], arrays, arm, settings)
+    model.metadata = document
+    return model
