@@ -1,0 +1,98 @@
+# rtla — set-up, demo, tests and benchmarks.
+#
+#   make demo    create .venv (if missing), install rtla, run a short end-to-end job
+#                whose figures land in demo-output/
+#   make test    create .venv (if missing), install rtla[test], ruff check, pytest
+#   make bench   run every benchmarks/bench_*.py (results in benchmarks/results/)
+#   make lint    ruff check + ruff format --check
+#   make clean   remove generated files (demo-output/, caches, build/); keeps .venv
+#   make distclean   clean, and remove .venv too
+#
+# Every target is idempotent: the virtual environment is created once and the
+# package re-installed only when pyproject.toml changes. Later stages add their demo
+# steps to DEMO_TARGETS (e.g. `DEMO_TARGETS += demo-pdff` and a `demo-pdff:` rule).
+
+SHELL := bash
+.SHELLFLAGS := -euo pipefail -c
+.DEFAULT_GOAL := help
+
+# The interpreter that creates .venv: python3.11 if present, else python3 (>= 3.11).
+PYTHON ?= $(shell command -v python3.11 2>/dev/null || command -v python3 2>/dev/null)
+VENV := .venv
+PY := $(VENV)/bin/python
+PIP := $(PY) -m pip --disable-pip-version-check
+RTLA := $(VENV)/bin/rtla
+DEMO_DIR := demo-output
+# Single-threaded BLAS keeps runs reproducible and polite on shared machines.
+export OMP_NUM_THREADS ?= 1
+export OPENBLAS_NUM_THREADS ?= 1
+export MKL_NUM_THREADS ?= 1
+export MPLBACKEND := Agg
+
+DEMO_TARGETS := demo-reach
+
+.PHONY: help venv install install-test demo $(DEMO_TARGETS) test lint format bench clean distclean
+
+help:
+	@sed -n '2,9p' Makefile | sed 's/^# \{0,1\}//'
+
+# --------------------------------------------------------------------- environment
+$(PY):
+	@test -n "$(PYTHON)" || { echo "make: no python3.11 or python3 found" >&2; exit 1; }
+	@"$(PYTHON)" -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else 1)' \
+		|| { echo "make: rtla needs Python >= 3.11; $(PYTHON) is older (set PYTHON=...)" >&2; exit 1; }
+	"$(PYTHON)" -m venv $(VENV)
+
+venv: $(PY)
+
+# Stamps record that the install is current for this pyproject.toml.
+$(VENV)/.installed: pyproject.toml | $(PY)
+	$(PIP) install --quiet -e .
+	@touch $@
+
+$(VENV)/.installed-test: pyproject.toml | $(PY)
+	$(PIP) install --quiet -e ".[test]"
+	@touch $@ $(VENV)/.installed
+
+install: $(VENV)/.installed
+install-test: $(VENV)/.installed-test
+
+# ---------------------------------------------------------------------------- demo
+demo: $(DEMO_TARGETS)
+	@echo
+	@echo "demo figures and results:"
+	@find $(DEMO_DIR) -name '*.png' | sort | sed 's/^/  /'
+
+# One reach learnt from scratch by the 6-DOF "human" arm of the PDFF study, and one
+# by a 3-link arm starting bent, to a goal behind it.
+demo-reach: $(VENV)/.installed
+	$(RTLA) reach --arm human --goal 0 0.5 --seed 0 --out $(DEMO_DIR)/reach
+	$(RTLA) reach --arm planar:0.5,0.3,0.2 --goal -0.3 -0.4 --start 0.5 0.2 -0.3 \
+		--seed 0 --out $(DEMO_DIR)/reach-3link
+
+# ---------------------------------------------------------------------- test, lint
+test: $(VENV)/.installed-test
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/pytest -q
+
+lint: $(VENV)/.installed-test
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+format: $(VENV)/.installed-test
+	$(VENV)/bin/ruff format .
+	$(VENV)/bin/ruff check --fix .
+
+# --------------------------------------------------------------------------- bench
+bench: $(VENV)/.installed-test
+	@shopt -s nullglob; benches=(benchmarks/bench_*.py); \
+	if [ $${#benches[@]} -eq 0 ]; then echo "no benchmarks/bench_*.py yet"; exit 0; fi; \
+	for bench in "$${benches[@]}"; do echo "== $$bench"; $(PY) "$$bench"; done
+
+# --------------------------------------------------------------------------- clean
+clean:
+	rm -rf $(DEMO_DIR) build dist .pytest_cache .ruff_cache .hypothesis
+	find . -path ./$(VENV) -prune -o -type d -name __pycache__ -print0 | xargs -0 rm -rf
+
+distclean: clean
+	rm -rf $(VENV)
