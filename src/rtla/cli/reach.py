@@ -95,6 +95,8 @@ def reach(
 ) -> None:
     """Learn a reach of ARM from START (at rest) to GOAL with PI^BB, from scratch."""
     started = time.perf_counter()
+    if seed is not None and seed < 0:
+        raise ConfigurationError(f"--seed must be a non-negative integer, got {seed}")
     arm_model = arm_from_spec(arm)
     goal_values = parse_floats(goal, "--goal")
     if goal_values is None or goal_values.size == 0:
