@@ -1,0 +1,263 @@
+"""Tests of the reach task model trained on the task cost (rtla.rtm.amortised)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import rtla
+from rtla.errors import ConfigurationError
+from rtla.rtm import load_model, save_model
+from rtla.rtm.amortised import (
+    _MLP,
+    AmortisedRTM,
+    AmortisedSettings,
+    _Closed,
+    _posture_cost,
+    _theta_cost,
+    sample_goals,
+)
+
+ARM3 = rtla.arm_from_spec("planar:0.5,0.3,0.2")
+HUMAN = rtla.arm_from_spec("human")
+SETTINGS = rtla.ReachSettings()
+
+
+def _unreachable_ok() -> rtla.ReachSettings:
+    return rtla.ReachSettings(allow_unreachable=True)
+
+
+@pytest.fixture(scope="module")
+def trained() -> AmortisedRTM:
+    """A small fixed-start model for the 3-DOF arm (a few seconds of training)."""
+    return AmortisedRTM(
+        ARM3,
+        hidden=64,
+        layers=3,
+        heads=4,
+        steps=800,
+        batch=256,
+        validation_goals=200,
+        eval_every=200,
+    ).fit(seed=1)
+
+
+@pytest.fixture(scope="module")
+def trained_varying() -> AmortisedRTM:
+    return AmortisedRTM(
+        ARM3,
+        hidden=32,
+        layers=2,
+        heads=2,
+        steps=50,
+        batch=64,
+        start_mode="varying",
+        output="theta",
+        validation_goals=0,
+    ).fit(seed=2)
+
+
+# ------------------------------------------------------------ the closed-form cost
+@pytest.mark.parametrize("arm", [ARM3, HUMAN])
+def test_posture_cost_equals_task_cost_of_minimum_effort_theta(arm) -> None:
+    rng = np.random.default_rng(0)
+    closed = _Closed(arm, SETTINGS)
+    postures = rng.uniform(-2, 2, (7, 3, arm.n_joints))
+    starts = rng.uniform(-1, 1, (7, 1, arm.n_joints))
+    goals = rng.uniform(-0.7, 0.7, (7, 1, 2))
+    cost, _, distance = _posture_cost(closed, postures, starts, goals, 1e4, False)
+    thetas = closed.thetas_from_postures(postures, starts)
+    task = rtla.ReachTask(arm, goals[:, 0], starts[:, 0], settings=_unreachable_ok())
+    # independent: the task's stepped reference roll-out and its own cost terms
+    np.testing.assert_allclose(cost, task.reference_cost(thetas), rtol=1e-10)
+    np.testing.assert_allclose(distance, task.distance(thetas), rtol=1e-10)
+    np.testing.assert_allclose(task.final_configuration(thetas), postures, atol=1e-12)
+
+
+def test_minimum_effort_profile_is_cheapest_for_its_final_posture() -> None:
+    rng = np.random.default_rng(1)
+    closed = _Closed(ARM3, SETTINGS)
+    task = rtla.ReachTask(ARM3, (0.3, 0.4), settings=SETTINGS)
+    theta = closed.thetas_from_postures(np.array([0.4, 0.9, -0.3]), np.zeros(3))
+    base = task.evaluate(theta)
+    h = closed.h
+    for _ in range(20):
+        delta = rng.normal(size=(5, 3))
+        delta -= np.outer(h, h @ delta) / (h @ h)  # keep q(T): delta^T h = 0
+        other = task.evaluate(theta + 0.5 * delta)
+        np.testing.assert_allclose(
+            other["final_configuration"], base["final_configuration"], atol=1e-12
+        )
+        assert other["acceleration"] > base["acceleration"]
+
+
+def _finite_difference(function, x: np.ndarray, step: float = 1e-6) -> np.ndarray:
+    grad = np.zeros_like(x)
+    for index in np.ndindex(x.shape):
+        up, down = x.copy(), x.copy()
+        up[index] += step
+        down[index] -= step
+        grad[index] = (function(up).sum() - function(down).sum()) / (2 * step)
+    return grad
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31), weight=st.sampled_from([10.0, 1e3, 1e4]))
+def test_posture_gradient_matches_finite_differences(seed: int, weight: float) -> None:
+    rng = np.random.default_rng(seed)
+    closed = _Closed(HUMAN, SETTINGS)
+    postures = rng.uniform(-2, 2, (4, 2, 6))
+    starts = rng.uniform(-1, 1, (4, 1, 6))
+    goals = sample_goals(HUMAN, 4, rng)[:, None]
+    magnitude = np.sort(np.abs(postures), axis=-1)
+    if np.min(magnitude[..., -1] - magnitude[..., -2]) < 1e-3:
+        return  # too close to a tie of the max: the subgradient jumps there
+    _, grad, _ = _posture_cost(closed, postures, starts, goals, weight, True)
+
+    def cost(p):
+        return _posture_cost(closed, p, starts, goals, weight, False)[0]
+
+    expected = _finite_difference(cost, postures)
+    np.testing.assert_allclose(grad, expected, rtol=1e-5, atol=1e-5 * weight)
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**31))
+def test_theta_gradient_matches_finite_differences(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    closed = _Closed(ARM3, SETTINGS)
+    thetas = rng.normal(0, 5, (3, 2, 5, 3))
+    starts = rng.uniform(-1, 1, (3, 1, 3))
+    goals = sample_goals(ARM3, 3, rng)[:, None]
+    finals = starts + np.einsum("b,ghbn->ghn", closed.h, thetas)
+    magnitude = np.sort(np.abs(finals), axis=-1)
+    if np.min(magnitude[..., -1] - magnitude[..., -2]) < 1e-3:
+        return
+    cost, grad, _ = _theta_cost(closed, thetas, starts, goals, 1e3, True)
+    task = rtla.ReachTask(
+        ARM3, goals[:, 0], starts[:, 0], settings=rtla.ReachSettings(reach_weight=1e3)
+    )
+    np.testing.assert_allclose(cost, task.cost(thetas), rtol=1e-10)
+
+    def function(t):
+        return _theta_cost(closed, t, starts, goals, 1e3, False)[0]
+
+    np.testing.assert_allclose(grad, _finite_difference(function, thetas), rtol=1e-5, atol=1e-3)
+
+
+def test_mlp_backward_matches_finite_differences() -> None:
+    rng = np.random.default_rng(3)
+    net = _MLP.initialise([3, 5, 4, 2], rng, output_scale=1.0)
+    net.weights = [w.astype(np.float64) for w in net.weights]
+    x = rng.normal(size=(6, 3))
+    target = rng.normal(size=(6, 2))
+    out, cache = net.forward(x, keep=True)
+    grads = net.backward(2 * (out - target), cache)
+    for index, weight in enumerate(net.weights):
+
+        def loss(w, index=index):
+            saved = net.weights[index]
+            net.weights[index] = w
+            value = np.sum((net.forward(x)[0] - target) ** 2)
+            net.weights[index] = saved
+            return np.array(value)
+
+        np.testing.assert_allclose(grads[index], _finite_difference(loss, weight), atol=1e-6)
+
+
+# ----------------------------------------------------------------- the model
+def test_training_generalises_to_held_out_goals(trained: AmortisedRTM) -> None:
+    goals = sample_goals(ARM3, 500, np.random.default_rng(123))
+    task = trained.task(goals)
+    thetas = trained.predict(goals)
+    success = task.success(thetas).mean()
+    # trivial baselines: one theta for every goal (the best of many random ones),
+    # and the untrained network
+    constant = np.random.default_rng(5).normal(0, 8, (1, 200, 5, 3))
+    best_constant = task.success(np.broadcast_to(constant, (500, 200, 5, 3))).mean(0).max()
+    assert success > 0.9
+    assert success > best_constant + 0.5
+    assert np.median(task.distance(thetas)) < 0.5 * task.radius
+    # the learning curve was recorded and improved
+    assert trained.history["success"][-1] > trained.history["success"][0]
+
+
+def test_prediction_is_the_cheapest_head(trained: AmortisedRTM) -> None:
+    goals = sample_goals(ARM3, 50, np.random.default_rng(7))
+    candidates = trained.predict_candidates(goals)
+    assert candidates["thetas"].shape == (50, 4, 5, 3)
+    task = trained.task(goals)
+    np.testing.assert_allclose(candidates["cost"], task.cost(candidates["thetas"]), rtol=1e-9)
+    best = candidates["thetas"][np.arange(50), np.argmin(candidates["cost"], axis=1)]
+    np.testing.assert_array_equal(trained.predict(goals), best)
+    assert np.all(task.cost(best) <= candidates["cost"].min(axis=1) * (1 + 1e-12))
+
+
+def test_fixed_start_model_reaches_the_same_point_from_any_start(trained: AmortisedRTM) -> None:
+    rng = np.random.default_rng(8)
+    goals = sample_goals(ARM3, 30, rng)
+    starts = rng.uniform(-1.5, 1.5, (30, 3))
+    from_default = trained.predict(goals)
+    from_starts = trained.predict(goals, starts)
+    default_task = trained.task(goals)
+    start_task = trained.task(goals, starts)
+    # the roll-out from the given start ends in the same final posture
+    np.testing.assert_allclose(
+        start_task.final_configuration(from_starts),
+        default_task.final_configuration(from_default),
+        atol=1e-9,
+    )
+    # and the final configuration is start + theta^T h (the closed form, checked stepped)
+    stepped = rtla.SteppedRollout(start_task.basis).final_configuration(from_starts, starts)
+    np.testing.assert_allclose(stepped, start_task.final_configuration(from_starts), atol=1e-10)
+
+
+def test_varying_start_theta_output_follows_the_start(trained_varying: AmortisedRTM) -> None:
+    rng = np.random.default_rng(9)
+    goals = sample_goals(ARM3, 20, rng)
+    starts = rng.uniform(-1.5, 1.5, (20, 3))
+    thetas = trained_varying.predict(goals, starts)
+    candidates = trained_varying.predict_candidates(goals, starts)
+    task = trained_varying.task(goals, starts)
+    chosen = np.argmin(candidates["cost"], axis=1)
+    np.testing.assert_allclose(
+        task.distance(thetas), candidates["distance"][np.arange(20), chosen], rtol=1e-9
+    )
+
+
+@pytest.mark.parametrize("which", ["trained", "trained_varying"])
+def test_save_load_round_trip_gives_identical_predictions(which, request, tmp_path) -> None:
+    model = request.getfixturevalue(which)
+    rng = np.random.default_rng(10)
+    goals = sample_goals(ARM3, 40, rng)
+    starts = rng.uniform(-1.5, 1.5, (40, 3))
+    save_model(model, tmp_path / "model")
+    loaded = load_model(tmp_path / "model")
+    assert isinstance(loaded, AmortisedRTM)
+    assert loaded.training == model.training
+    assert loaded.history == model.history
+    np.testing.assert_array_equal(loaded.predict(goals, starts), model.predict(goals, starts))
+    single = loaded.predict(goals[0], starts[0])
+    np.testing.assert_array_equal(single, model.predict(goals[:1], starts[:1])[0])
+
+
+def test_settings_are_validated() -> None:
+    with pytest.raises(ConfigurationError, match="unknown amortised"):
+        AmortisedSettings.from_kwargs(hiden=3)
+    with pytest.raises(ConfigurationError, match="start_mode"):
+        AmortisedSettings(start_mode="sometimes")
+    with pytest.raises(ConfigurationError, match="anneal_fraction"):
+        AmortisedSettings(anneal_fraction=2.0)
+    with pytest.raises(ConfigurationError, match="fixed_start"):
+        AmortisedRTM(ARM3, fixed_start=(0.0, 1.0))
+    with pytest.raises(ConfigurationError, match="fitted"):
+        AmortisedRTM(ARM3).predict([0.3, 0.3])
+
+
+def test_mismatched_arrays_are_refused(trained: AmortisedRTM) -> None:
+    config = trained.config()
+    config["training"] = {**config["training"], "heads": 5}
+    with pytest.raises(ConfigurationError, match="outputs"):
+        AmortisedRTM.from_config(config, trained.arrays(), ARM3, SETTINGS)
