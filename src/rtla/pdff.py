@@ -36,7 +36,6 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.stats import rankdata
 
 from rtla._validate import choice, integer, positive
 from rtla.arms import arm_from_spec
@@ -96,6 +95,8 @@ def random_goals(arm: Arm, n: int, rng: np.random.Generator) -> np.ndarray:
 def spearman(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Spearman rank correlation of ``x`` and ``y`` along the last axis (average ranks
     for ties), NaN where either has no spread. Broadcasts like numpy."""
+    from scipy.stats import rankdata  # imported here: keeps `rtla` start-up fast
+
     x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
     rx = rankdata(x, axis=-1)
     ry = rankdata(y, axis=-1)

@@ -1,0 +1,260 @@
+"""Tests of the PDFF experiment (``rtla.pdff``) and of ``rtla pdff``.
+
+Statistics are checked against scipy and against curves built here with known peaks;
+the decay control against its hand-derived exploration ``max(c0 decay^u, floor)``;
+the command end to end in a subprocess.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from scipy.stats import spearmanr
+
+from rtla import arm_from_spec
+from rtla.cli import main
+from rtla.errors import ConfigurationError
+from rtla.pdff import (
+    PDFFConfig,
+    bootstrap_index,
+    exploration_share,
+    goal_grid,
+    pdff_index,
+    peak_updates,
+    random_goals,
+    run_pdff,
+    spearman,
+)
+
+
+def bump_curves(peaks, updates: int = 60, width: float = 4.0, heights=None) -> np.ndarray:
+    """Exploration curves ``(updates + 1, N)``: one Gaussian bump per joint at ``peaks``."""
+    u = np.arange(updates + 1)[:, None]
+    heights = np.ones(len(peaks)) if heights is None else np.asarray(heights, float)
+    return 0.05 + heights * np.exp(-0.5 * ((u - np.asarray(peaks)) / width) ** 2)
+
+
+def run_rtla(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg")
+    return subprocess.run(
+        [sys.executable, "-m", "rtla", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+        check=False,
+    )
+
+
+# ------------------------------------------------------------------- statistics
+@given(
+    st.lists(st.integers(0, 8), min_size=3, max_size=9).filter(lambda v: len(set(v)) > 1),
+)
+def test_spearman_matches_scipy_with_ties(values):
+    x = np.arange(len(values))
+    expected = spearmanr(x, values).statistic
+    assert spearman(x, np.array(values)) == pytest.approx(expected, abs=1e-12)
+
+
+def test_spearman_is_nan_without_spread_and_batches():
+    assert np.isnan(spearman(np.arange(4), np.full(4, 3.0)))
+    rows = np.array([[1, 2, 3, 4], [4, 3, 2, 1], [1, 3, 2, 4]])
+    batched = spearman(np.arange(4), rows)
+    expected = [spearmanr(np.arange(4), row).statistic for row in rows]
+    np.testing.assert_allclose(batched, expected)
+
+
+@pytest.mark.parametrize(
+    "peaks",
+    [[5, 10, 15, 20, 25, 30], [30, 25, 20, 15, 10, 5], [9, 17, 34, 30, 29, 39], [10, 10, 20, 5]],
+)
+def test_index_of_constructed_curves_is_spearman_of_their_peaks(peaks):
+    curves = bump_curves(peaks, heights=np.linspace(4, 1, len(peaks)))
+    np.testing.assert_array_equal(peak_updates(curves), peaks)
+    expected = spearmanr(np.arange(len(peaks)), peaks).statistic
+    assert float(pdff_index(curves)) == pytest.approx(expected)
+
+
+def test_numpy_port_peaks_give_the_hand_computed_index():
+    # Ranks of (9, 17, 34, 30, 29, 39) are (1, 2, 5, 4, 3, 6): sum d^2 = 8,
+    # rho = 1 - 6 * 8 / (6 * 35) = 0.771...
+    curves = bump_curves([9, 17, 34, 30, 29, 39])
+    assert float(pdff_index(curves)) == pytest.approx(1 - 48 / 210)
+
+
+def test_peak_detection_first_maximum_and_flat_curves():
+    curves = np.zeros((11, 3))
+    curves[[3, 7], 0] = 2.0  # two equal maxima: the first counts
+    curves[:, 1] = 0.05  # flat
+    curves[:, 2] = 0.1 + 1e-15 * np.sin(np.arange(11))  # flat up to rounding noise
+    curves[10, 2] = 0.1
+    np.testing.assert_array_equal(peak_updates(curves), [3, 0, 0])
+
+
+def test_share_sums_to_one_per_update():
+    curves = bump_curves([3, 8, 12], updates=20)
+    share = exploration_share(curves)
+    np.testing.assert_allclose(share.sum(axis=1), 1.0)
+    np.testing.assert_allclose(share * curves.sum(axis=1, keepdims=True), curves)
+
+
+def test_bootstrap_ci_brackets_the_estimate_and_collapses_for_identical_runs():
+    rng = np.random.default_rng(3)
+    peaks = np.array([5, 12, 20, 26, 33, 40])
+    runs = np.stack(
+        [bump_curves(peaks + rng.integers(-6, 7, 6), width=5.0) for _ in range(10)]
+    )  # (R, U + 1, N)
+    estimate = float(pdff_index(runs.mean(axis=0)))
+    samples = bootstrap_index(runs, 2000, np.random.default_rng(0))
+    low, high = np.percentile(samples, [2.5, 97.5])
+    assert low <= estimate <= high
+    assert low > 0.5  # the order is strong, the interval excludes 0
+    # Every resample of identical runs is the same curve: no spread.
+    same = bootstrap_index(np.repeat(runs[:1], 5, axis=0), 100, np.random.default_rng(1))
+    np.testing.assert_allclose(same, float(pdff_index(runs[0])))
+
+
+# ----------------------------------------------------------------------- goals
+def test_goal_grid_is_the_studys_twenty_goals():
+    goals = goal_grid(arm_from_spec("human"))
+    expected = [(x / 5, y / 5) for y in range(1, 6) for x in range(0, 6) if x * x + y * y <= 25]
+    assert len(expected) == 20
+    np.testing.assert_allclose(goals, expected, atol=1e-12)
+
+
+def test_random_goals_lie_in_the_grid_region():
+    arm = arm_from_spec("planar:0.5,0.3,0.2")
+    goals = random_goals(arm, 500, np.random.default_rng(0))
+    radius = np.linalg.norm(goals, axis=1)
+    assert goals.shape == (500, 2)
+    assert np.all((radius >= 0.2 - 1e-12) & (radius <= 1.0 + 1e-12))
+    assert np.all(goals >= -1e-12)
+
+
+def test_config_rejects_bad_values():
+    for bad in [
+        {"runs": 0},
+        {"goals": "ring"},
+        {"goals": 0},
+        {"covariance": "fixed"},
+        {"arm": "octopus"},
+        {"rollouts": 1},
+    ]:
+        with pytest.raises(ConfigurationError):
+            PDFFConfig(**bad)
+
+
+# ------------------------------------------------------------------ experiment
+def test_decay_control_explores_identically_on_every_joint():
+    result = run_pdff(covariance="decay", runs=2, goals=3, updates=70, bootstrap=20)
+    explored = result.exploration_runs  # (R, U + 1, N)
+    for j in range(1, result.n_joints):
+        np.testing.assert_array_equal(explored[..., j], explored[..., 0])
+    # Hand-derived: 1.0 * 0.95^u, floored at 0.05 (reached after 59 updates).
+    expected = np.maximum(1.0 * 0.95 ** np.arange(71), 0.05)
+    np.testing.assert_allclose(explored[0, :, 0], expected, rtol=1e-12)
+    assert np.isnan(result.pdff_index)
+    assert np.all(result.peak_update == 0)
+    np.testing.assert_allclose(result.share, 1 / result.n_joints)
+
+
+@pytest.fixture(scope="module")
+def human() -> object:
+    return run_pdff(arm="human", seed=0, bootstrap=300)
+
+
+def test_human_arm_frees_proximal_joints_first(human):
+    assert human.pdff_index > 0
+    assert human.pdff_index_ci95[0] > 0
+    assert human.pdff_index_share > 0
+    # The base joint peaks first and explores most.
+    assert human.peak_update[0] == human.peak_update.min()
+    assert human.peak_exploration[0] == human.peak_exploration.max()
+    assert human.success_rate >= 0.95
+    assert human.rollouts == 200 * (100 * 20 + 1)
+
+
+def test_result_is_self_consistent(human):
+    n = human.n_joints
+    np.testing.assert_allclose(human.exploration, human.exploration_runs.mean(axis=0))
+    np.testing.assert_allclose(
+        human.peak_exploration, human.exploration.max(axis=0), rtol=0, atol=0
+    )
+    assert human.pdff_index == pytest.approx(spearmanr(np.arange(n), human.peak_update).statistic)
+    # The exploration starts at the initial covariance and never leaves the bounds.
+    np.testing.assert_allclose(human.exploration[0], 0.05)
+    assert np.all(human.exploration_runs >= 0.05 - 1e-12)
+    assert np.all(human.exploration_runs <= 10.0 + 1e-12)
+    assert human.final_distance.shape == (10, 20)
+    assert human.success_rate == np.mean(human.final_distance < 0.01)
+    data = human.to_dict()
+    json.dumps(data)  # plain data only
+    assert data["peak_update_per_joint"] == human.peak_update.tolist()
+    assert len(data["curves"]["exploration"]) == 101
+
+
+# -------------------------------------------------------------------------- CLI
+def test_cli_json_end_to_end(tmp_path: Path):
+    args = ["pdff", "--arm", "human", "--runs", "2", "--updates", "40", "--goals", "4"]
+    args += ["--bootstrap", "50", "--seed", "5", "--json", "--out", str(tmp_path)]
+    process = run_rtla(*args)
+    assert process.returncode == 0, process.stderr
+    payload = json.loads(process.stdout)  # exactly one JSON object on stdout
+    for key in [
+        "arm",
+        "peak_update_per_joint",
+        "peak_exploration_per_joint",
+        "pdff_index",
+        "pdff_index_ci95",
+        "final_distance_m_median",
+        "success_rate",
+    ]:
+        assert key in payload
+    assert payload["arm"] == "human"
+    assert len(payload["peak_update_per_joint"]) == 6
+    assert len(payload["pdff_index_ci95"]) == 2
+    # The same experiment in-process gives the same numbers.
+    direct = run_pdff(arm="human", runs=2, updates=40, goals=4, bootstrap=50, seed=5)
+    assert payload["peak_update_per_joint"] == direct.peak_update.tolist()
+    assert payload["final_distance_m_median"] == pytest.approx(direct.final_distance_m_median)
+    # Files: JSON, curves and figures.
+    assert json.loads((tmp_path / "result.json").read_text())["arm"] == "human"
+    with (tmp_path / "curves.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 41
+    assert float(rows[0]["exploration1"]) == pytest.approx(0.05)
+    with (tmp_path / "final.csv").open() as handle:
+        assert len(list(csv.DictReader(handle))) == 2 * 4
+    for name in ["pdff_share", "pdff_exploration", "pdff_learning", "pdff_postures"]:
+        assert (tmp_path / f"{name}.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--goals", "ring"],
+        ["--goals", "0"],
+        ["--runs", "0"],
+        ["--covariance", "sometimes"],
+        ["--arm", "octopus"],
+        ["--eliteness", "-1"],
+        ["--compare", "--arm", "human"],
+        ["--reach-weight", "0"],
+    ],
+)
+def test_cli_bad_input_exits_2_with_one_line(args, capsys):
+    code = main(["pdff", *args, "--json"])
+    captured = capsys.readouterr()
+    assert code == 2
+    assert captured.out == ""
+    assert captured.err.strip().startswith("rtla: error:")
+    assert len(captured.err.strip().splitlines()) == 1
