@@ -1,0 +1,231 @@
+"""PDFF benchmark of issue 3: speed of the full experiment and the acceptance figures.
+
+Run from the repository root::
+
+    .venv/bin/python benchmarks/bench_pdff.py [--quick]
+
+It pins numpy's thread pools to ONE thread (before numpy is imported) and writes
+``benchmarks/results/pdff.json`` and ``benchmarks/results/pdff.md``:
+
+(a) wall time of the full default experiment (human arm, 20 goals x 10 runs x 100
+    updates x 20 roll-outs = 400,000 roll-outs, bootstrap included, figures excluded):
+    the fastest and the median of several repeats; target < 10 s;
+(b) acceptance: the human arm with covariance adaptation (PDFF index and its bootstrap
+    95 % CI, peaks, success rate within R_c), the decay-only control (all joints
+    identical), equidistant and inverted arms, for k_T = 1e4 (rtla's default) and
+    k_T = 100 (the original study), each over several seeds (an experiment seed gives
+    a different set of 10 runs).
+
+``--quick`` shrinks the repeats and seeds (a smoke test; figures not comparable).
+"""
+
+from __future__ import annotations
+
+import os
+
+for _variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_variable] = "1"
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import rtla  # noqa: E402
+from rtla.pdff import PDFFConfig, run_pdff  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parent / "results"
+TARGET_S = 10.0
+
+
+def timing(repeats: int) -> dict:
+    """Wall time of the full default experiment."""
+    run_pdff(runs=1, updates=2, bootstrap=10)  # warm-up (imports, caches)
+    times = []
+    result = None
+    for _ in range(repeats):
+        started = time.perf_counter()
+        result = run_pdff(PDFFConfig())
+        times.append(time.perf_counter() - started)
+    assert result is not None
+    return {
+        "rollouts": result.rollouts,
+        "repeats": repeats,
+        "best_s": min(times),
+        "median_s": float(np.median(times)),
+        "rollouts_per_s": result.rollouts / float(np.median(times)),
+        "target_s": TARGET_S,
+        "meets_target": float(np.median(times)) < TARGET_S,
+    }
+
+
+def summarise(result) -> dict:
+    data = result.to_dict(curves=False)
+    keep = [
+        "peak_update_per_joint",
+        "peak_exploration_per_joint",
+        "peak_share_update_per_joint",
+        "pdff_index",
+        "pdff_index_ci95",
+        "pdff_index_share",
+        "pdff_index_share_ci95",
+        "peaks_ordered",
+        "success_rate",
+        "final_distance_m_median",
+        "final_distance_m_max",
+    ]
+    out = {key: data[key] for key in keep}
+    out["identical_joints"] = bool(
+        np.all(result.exploration_runs == result.exploration_runs[..., :1])
+    )
+    return out
+
+
+def acceptance(seeds: list[int]) -> list[dict]:
+    experiments = []
+    variants = [
+        ("human", "adapt"),
+        ("human", "decay"),
+        ("equidistant", "adapt"),
+        ("inverted", "adapt"),
+    ]
+    for reach_weight in (1e4, 100.0):
+        for arm, covariance in variants:
+            for seed in seeds:
+                result = run_pdff(
+                    arm=arm, covariance=covariance, reach_weight=reach_weight, seed=seed
+                )
+                row = {
+                    "arm": arm,
+                    "covariance": covariance,
+                    "reach_weight": reach_weight,
+                    "seed": seed,
+                    **summarise(result),
+                }
+                experiments.append(row)
+                print(
+                    f"k_T={reach_weight:g} {arm:11s} {covariance:5s} seed {seed}: "
+                    f"peaks {row['peak_update_per_joint']} index {row['pdff_index']:.2f} "
+                    f"CI {np.round(row['pdff_index_ci95'], 2).tolist()} share-index "
+                    f"{row['pdff_index_share']:.2f} success {row['success_rate']:.3f}",
+                    flush=True,
+                )
+    return experiments
+
+
+def fmt(value: float | None, digits: int = 2) -> str:
+    if value is None or not np.isfinite(value):
+        return "n/a"
+    return f"{value:+.{digits}f}"
+
+
+def markdown(report: dict) -> str:
+    t = report["timing"]
+    lines = [
+        "# PDFF benchmark (issue 3)",
+        "",
+        f"Machine: {report['machine']}, numpy {report['numpy']}, 1 BLAS thread, "
+        f"rtla {report['rtla']}. Written by `benchmarks/bench_pdff.py`.",
+        "",
+        "## Speed of the full default experiment",
+        "",
+        f"Human arm, 20 goals x 10 runs x 100 updates x 20 roll-outs = {t['rollouts']:,} "
+        "roll-outs in one batched PI^BB run, bootstrap (1000 samples) included, figures "
+        "excluded:",
+        "",
+        f"- median {t['median_s']:.2f} s, best {t['best_s']:.2f} s of {t['repeats']} "
+        f"repeats ({t['rollouts_per_s'] / 1e6:.2f} M roll-outs/s); target < {t['target_s']:.0f} s: "
+        f"{'met' if t['meets_target'] else 'NOT met'}",
+        "",
+        "## Acceptance figures",
+        "",
+        "Default settings of the study (K = 20, h = 10, diagonal covariance per joint "
+        "from 0.05 I, bounds [max(0.05, 0.05 x largest), 10], B = 5, T = 0.5 s, "
+        "dt = 1/50, 20 goals, 10 runs, 100 updates); the decay control starts at 1.0 I "
+        "and decays by 0.95 per update to the floor 0.05. Index = Spearman correlation "
+        "of joint index and the update of peak exploration magnitude (bootstrap 95 % "
+        "CI over runs); share index = the same for the peak of each joint's share of "
+        "the total (what the paper's figure marks). Success = final mean within "
+        "R_c = 1 cm.",
+        "",
+        "| k_T | arm | covariance | seed | peak updates | index (95 % CI) | share index | "
+        "success | median final distance |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in report["experiments"]:
+        low, high = row["pdff_index_ci95"]
+        lines.append(
+            f"| {row['reach_weight']:g} | {row['arm']} | {row['covariance']} | {row['seed']} | "
+            f"{row['peak_update_per_joint']} | {fmt(row['pdff_index'])} "
+            f"({fmt(low)}, {fmt(high)}) | {fmt(row['pdff_index_share'])} | "
+            f"{100 * row['success_rate']:.1f} % | "
+            f"{1000 * row['final_distance_m_median']:.2f} mm |"
+        )
+    lines += ["", "## Summary over seeds", ""]
+    lines += [
+        "| k_T | arm | covariance | mean index | seeds with CI above 0 | mean share index | "
+        "mean success |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    groups: dict[tuple, list[dict]] = {}
+    for row in report["experiments"]:
+        groups.setdefault((row["reach_weight"], row["arm"], row["covariance"]), []).append(row)
+    for (reach_weight, arm, covariance), rows in groups.items():
+        index = [r["pdff_index"] for r in rows if r["pdff_index"] is not None]
+        share = [r["pdff_index_share"] for r in rows if r["pdff_index_share"] is not None]
+        above = sum(1 for r in rows if (r["pdff_index_ci95"][0] or -1) > 0)
+        lines.append(
+            f"| {reach_weight:g} | {arm} | {covariance} | "
+            f"{fmt(float(np.mean(index)) if index else None)} | {above}/{len(rows)} | "
+            f"{fmt(float(np.mean(share)) if share else None)} | "
+            f"{100 * np.mean([r['success_rate'] for r in rows]):.1f} % |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def clean(value):
+    if isinstance(value, dict):
+        return {k: clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [clean(v) for v in value]
+    if isinstance(value, float | np.floating):
+        return float(value) if np.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="smoke test: fewer repeats/seeds")
+    args = parser.parse_args()
+    repeats = 2 if args.quick else 5
+    seeds = [0] if args.quick else [0, 1, 2, 3, 4]
+    report = {
+        "machine": f"{platform.machine()} {platform.processor() or ''}".strip()
+        + f", {os.cpu_count()} cores",
+        "numpy": np.__version__,
+        "rtla": rtla.__version__,
+        "quick": args.quick,
+        "timing": timing(repeats),
+    }
+    print(
+        f"full default experiment: median {report['timing']['median_s']:.2f} s "
+        f"(best {report['timing']['best_s']:.2f} s)",
+        flush=True,
+    )
+    report["experiments"] = acceptance(seeds)
+    report = clean(report)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "pdff.json").write_text(json.dumps(report, indent=2) + "\n")
+    (RESULTS / "pdff.md").write_text(markdown(report))
+    print(f"wrote {RESULTS / 'pdff.json'} and {RESULTS / 'pdff.md'}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,59 @@
+"""Regenerate the figures of ``docs/pdff.md`` under ``docs/figures/pdff/``.
+
+    .venv/bin/python examples/pdff_figures.py
+
+Runs the four experiments of ``rtla pdff --compare`` (human, equidistant and inverted
+arms with covariance adaptation, and the decay-only control on the human arm) with
+the default settings and seed 0, plus the human arm with the original k_T = 100, and
+writes small PNGs (each < 300 kB).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rtla.pdff import compare_settings, run_pdff
+from rtla.plots.pdff import (
+    compare_figure,
+    exploration_figure,
+    learning_figure,
+    posture_figure,
+    share_figure,
+)
+
+OUT = Path(__file__).resolve().parent.parent / "docs" / "figures" / "pdff"
+DPI = 72
+
+
+def _save(figure, path: Path, dpi: int = DPI) -> None:
+    figure.savefig(path, dpi=dpi, pil_kwargs={"optimize": True})
+    print(f"wrote {path} ({path.stat().st_size / 1000:.0f} kB)")
+
+
+def main(out: Path = OUT) -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    results = [run_pdff(seed=0, **variant) for variant in compare_settings()]
+    written = []
+    for result in results:
+        name = result.arm_spec + ("" if result.config.covariance == "adapt" else "-decay")
+        for suffix, builder in [("share", share_figure), ("exploration", exploration_figure)]:
+            path = out / f"{name}_{suffix}.png"
+            _save(builder(result), path)
+            written.append(path)
+    human = results[0]
+    for suffix, builder in [("learning", learning_figure), ("postures", posture_figure)]:
+        path = out / f"human_{suffix}.png"
+        _save(builder(human), path)
+        written.append(path)
+    original = run_pdff(seed=0, reach_weight=100.0)
+    path = out / "human-kT100_share.png"
+    _save(share_figure(original), path)
+    written.append(path)
+    path = out / "compare.png"
+    _save(compare_figure(results), path, dpi=60)
+    written.append(path)
+    return written
+
+
+if __name__ == "__main__":
+    main()
