@@ -156,7 +156,9 @@ class PIBB:
         Seed or :class:`numpy.random.Generator` for the samples.
     covariance
         Optional initial covariance blocks in the layout of :attr:`covariance`;
-        ``settings.initial_covariance * I`` by default.
+        ``settings.initial_covariance * I`` by default. A string (``"adapt"``,
+        ``"decay"``, ``"fixed"``) is the setting of that name, so that
+        ``PIBB(mean, covariance="decay")`` works like the other keyword settings.
 
     Examples
     --------
@@ -172,9 +174,13 @@ class PIBB:
         mean: np.ndarray,
         settings: PIBBSettings | None = None,
         seed: int | np.random.Generator | None = None,
-        covariance: np.ndarray | None = None,
+        covariance: np.ndarray | str | None = None,
         **kwargs: Any,
     ) -> None:
+        if isinstance(covariance, str):
+            # ``covariance="adapt" | "decay" | "fixed"`` is the setting of that name,
+            # not an initial covariance array.
+            kwargs["covariance"], covariance = covariance, None
         if settings is not None and kwargs:
             raise ConfigurationError("give either settings= or keyword settings, not both")
         self.settings = settings if settings is not None else PIBBSettings.from_kwargs(**kwargs)
@@ -341,14 +347,21 @@ class PIBB:
     # ------------------------------------------------------------------ state
     def state(self) -> dict[str, Any]:
         """Plain-data state (arrays and the generator state) for saving/resuming."""
-        return {
+        state = {
             "mean": self.mean.copy(),
             "covariance": self._covariance.copy(),
+            # The sampling factor is kept as is: re-deriving it from the covariance can
+            # pick another eigenbasis (clipped eigenvalues are degenerate), which would
+            # draw different samples after resuming.
+            "factor": self._factor.copy(),
             "updates_done": self.updates_done.copy(),
             "active": self.active.copy(),
             "rng": self.rng.bit_generator.state,
             "settings": self.settings.to_dict(),
         }
+        if not self._diagonal:
+            state["eigenvalues"] = self._eigenvalues.copy()
+        return state
 
     @classmethod
     def from_state(cls, state: dict[str, Any]) -> PIBB:
@@ -357,6 +370,11 @@ class PIBB:
         rng = np.random.default_rng()
         rng.bit_generator.state = state["rng"]
         optimiser = cls(state["mean"], settings=settings, seed=rng, covariance=state["covariance"])
+        if "factor" in state:
+            optimiser._covariance = np.array(state["covariance"], dtype=float)
+            optimiser._factor = np.array(state["factor"], dtype=float)
+            if "eigenvalues" in state:
+                optimiser._eigenvalues = np.array(state["eigenvalues"], dtype=float)
         optimiser.updates_done = np.asarray(state["updates_done"]).copy()
         optimiser.active = np.asarray(state["active"]).copy()
         return optimiser

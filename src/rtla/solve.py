@@ -87,7 +87,8 @@ def solve(
     initial_theta
         Start of the search, ``(B, N)`` or ``(G, B, N)``; zeros by default.
     initial_covariance
-        Initial covariance blocks (see :attr:`rtla.pibb.PIBB.covariance`).
+        Initial covariance blocks (see :attr:`rtla.pibb.PIBB.covariance`); a number
+        is the PI^BB setting ``initial_covariance`` (the covariance ``number * I``).
     progress
         Optional callback ``(update, n_running)`` after every update.
     settings, **pibb_settings
@@ -106,6 +107,9 @@ def solve(
     True
     """
     started = time.perf_counter()
+    if initial_covariance is not None and np.ndim(initial_covariance) == 0:
+        # A number is the PI^BB setting of that name (``initial_covariance * I``).
+        pibb_settings["initial_covariance"], initial_covariance = initial_covariance, None
     if settings is not None and pibb_settings:
         raise ConfigurationError("give either settings= or keyword PI^BB settings, not both")
     settings = settings if settings is not None else PIBBSettings.from_kwargs(**pibb_settings)
@@ -212,6 +216,7 @@ def _as_batch(task: ReachTask) -> ReachTask:
 
 
 def _single_to_batch(task: ReachTask) -> ReachTask:
+    task._fused  # noqa: B018 -- build the cached matrix before sharing the task's state
     sub = object.__new__(ReachTask)
     sub.__dict__.update(task.__dict__)
     sub.goal = task.goal[None]

@@ -176,6 +176,7 @@ class ReachTask:
         """The tasks ``index`` selects (batched tasks only), same settings and roll-out."""
         goal = np.broadcast_to(self.goal, (*self.task_shape, self.arm.dim))[index]
         start = np.broadcast_to(self.start, (*self.task_shape, self.n_joints))[index]
+        self._fused  # noqa: B018 -- build the cached matrix once, shared by every subset
         sub = object.__new__(ReachTask)
         sub.__dict__.update(self.__dict__)  # settings, basis, roll-out and cached matrices
         sub.goal, sub.start = goal, start
