@@ -19,9 +19,9 @@ from rtla.rtm.base import ReachTaskModel
 from rtla.solve import SolveResult, solve
 from rtla.task import ReachTask
 
-#: Initial covariance (per basis weight) of a refinement: about a tenth of the
+#: Initial covariance (per basis weight) of a refinement: 40 % of the
 #: from-scratch exploration of the PDFF settings (0.05).
-REFINE_COVARIANCE = 0.005
+REFINE_COVARIANCE = 0.02
 
 
 def refine_settings(
