@@ -9,6 +9,7 @@ updates from a prediction. A model module registers its class with
 """
 
 from rtla.rtm import amortised as _amortised  # noqa: F401  (registers "amortised")
+from rtla.rtm import local_linear as _local_linear  # noqa: F401  (registers "local_linear")
 from rtla.rtm import nearest as _nearest  # noqa: F401  (registers "nearest")
 from rtla.rtm.base import MODEL_KINDS, ReachTaskModel, model_class, register_model
 from rtla.rtm.io import load_model, read_model_json, save_model

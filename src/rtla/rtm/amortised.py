@@ -335,6 +335,24 @@ class _MLP:
                 a = z
         return a, cache
 
+    def infer(self, x: np.ndarray, chunk: int = 4096) -> np.ndarray:
+        """Forward pass without caches, in cache-sized chunks with in-place activations."""
+        pairs = len(self.weights) // 2
+        out = np.empty((x.shape[0], self.weights[-1].shape[0]), dtype=np.float32)
+        for begin in range(0, x.shape[0], chunk):
+            a = x[begin : begin + chunk]
+            for i in range(pairs):
+                z = a @ self.weights[2 * i]
+                z += self.weights[2 * i + 1]
+                if i < pairs - 1:
+                    denominator = np.negative(z)
+                    np.exp(denominator, out=denominator)
+                    denominator += 1.0
+                    np.divide(z, denominator, out=z)  # silu(z) = z / (1 + exp(-z))
+                a = z
+            out[begin : begin + chunk] = a
+        return out
+
     def backward(self, grad_out: np.ndarray, cache: list) -> list[np.ndarray]:
         grads: list[np.ndarray] = [None] * len(self.weights)  # type: ignore[list-item]
         grad = grad_out
@@ -455,7 +473,11 @@ class AmortisedRTM(ReachTaskModel):
     def _heads(self, goals: np.ndarray, starts: np.ndarray, keep: bool = False):
         """Raw head outputs as postures ``(G, H, N)`` or thetas ``(G, H, B, N)``."""
         assert self.net is not None
-        out, cache = self.net.forward(self._features(goals, starts), keep=keep)
+        features = self._features(goals, starts)
+        if keep:
+            out, cache = self.net.forward(features, keep=True)
+        else:
+            out, cache = self.net.infer(features), []
         g = goals.shape[0]
         n, b = self.arm.n_joints, self._closed.b
         if self.training.output == "posture":
@@ -482,35 +504,45 @@ class AmortisedRTM(ReachTaskModel):
         goals, starts, _ = self.prepare(goals, starts)
         return self._candidates(goals, np.ascontiguousarray(starts))
 
-    def _candidates(self, goals: np.ndarray, starts: np.ndarray) -> dict[str, np.ndarray]:
+    def _candidates(
+        self, goals: np.ndarray, starts: np.ndarray, thetas: bool = True
+    ) -> dict[str, np.ndarray]:
         model_starts = starts
         if self.training.start_mode == "fixed":
             model_starts = np.broadcast_to(self.fixed_start, starts.shape)
         heads, _ = self._heads(goals, model_starts)
         closed = self._closed
         weight = self.settings.reach_weight
+        out: dict[str, np.ndarray] = {}
         if self.training.output == "posture":
             postures = heads.astype(float)
             cost, _, distance = _posture_cost(
                 closed, postures, starts[:, None], goals[:, None], weight, False
             )
-            thetas = closed.thetas_from_postures(postures, starts[:, None])
+            out["postures"] = postures
+            if thetas:
+                out["thetas"] = closed.thetas_from_postures(postures, starts[:, None])
         else:
-            thetas = heads.astype(float)
+            all_thetas = heads.astype(float)
             if self.training.start_mode == "fixed":
                 # same final postures from the actual start: add the minimum-effort move
                 shift = closed.thetas_from_postures(model_starts, starts)
-                thetas = thetas + shift[:, None]
+                all_thetas = all_thetas + shift[:, None]
             cost, _, distance = _theta_cost(
-                closed, thetas, starts[:, None], goals[:, None], weight, False
+                closed, all_thetas, starts[:, None], goals[:, None], weight, False
             )
-        return {"thetas": thetas, "cost": cost, "distance": distance}
+            out["thetas"] = all_thetas
+        out.update(cost=cost, distance=distance)
+        return out
 
     def _predict(self, goals: np.ndarray, starts: np.ndarray) -> np.ndarray:
         """The cheapest head's theta for every goal, ``(G, B, N)``."""
-        candidates = self._candidates(goals, starts)
+        candidates = self._candidates(goals, starts, thetas=False)
         best = np.argmin(candidates["cost"], axis=1)
-        return candidates["thetas"][np.arange(best.size), best]
+        rows = np.arange(best.size)
+        if "postures" in candidates:
+            return self._closed.thetas_from_postures(candidates["postures"][rows, best], starts)
+        return candidates["thetas"][rows, best]
 
     # ------------------------------------------------------------------- saving
     def config(self) -> dict[str, Any]:
