@@ -410,6 +410,10 @@ def motion_figure(task: ReachTask, result: SolveResult, *, n_postures: int = 8) 
     points = np.vstack([points, goal[None, :2], [[0.0, 0.0]]])
     margin = 0.08 * float(arm.reach)
     low, high = points.min(axis=0) - margin, points.max(axis=0) + margin
+    # Keep the panel no flatter than 2:1 (a straight arm would give a sliver).
+    span = high - low
+    grow = np.maximum(0.0, 0.5 * span.max() - span) / 2.0
+    low, high = low - grow, high + grow
     # Height that fits the equal-aspect main panel (about half the figure's width).
     aspect = (high[1] - low[1]) / (high[0] - low[0])
     height = float(np.clip(4.8 * aspect + 1.25, 4.2, 9.0))
