@@ -106,7 +106,7 @@ def sample_goals_fk(
     joint_range
         Range of every joint angle (rad).
     cells
-        Grid cells per axis (default 40 in 2-D, 16 in 3-D).
+        Grid cells per axis (default 80 in 2-D, 24 in 3-D).
     batch
         Configurations drawn per round.
     quantile
@@ -114,7 +114,7 @@ def sample_goals_fk(
     """
     n = integer(n, "number of goals", minimum=0)
     dim = arm.dim
-    cells = cells if cells is not None else (40 if dim == 2 else 16)
+    cells = cells if cells is not None else (80 if dim == 2 else 24)
     reach = float(arm.reach)
     low, high = joint_range
 

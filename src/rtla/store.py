@@ -78,9 +78,7 @@ class BabbleStore:
     Parameters
     ----------
     path
-        The database file (created with its directory if missing).
-    n_joints, dim, n_basis
-        Shapes of the stored vectors; read from ``meta`` for an existing store.
+        The database file (created if missing).
 
     Use :meth:`create` for a new run and :meth:`open` to read or resume one.
     """
@@ -287,6 +285,10 @@ class BabbleStore:
         """The round records, in round order."""
         rows = self._connection.execute("SELECT round, value FROM rounds ORDER BY round")
         return [{"round": index, **json.loads(value)} for index, value in rows]
+
+    def journal_mode(self) -> str:
+        """SQLite journal mode of the connection (``wal``)."""
+        return str(self._connection.execute("PRAGMA journal_mode").fetchone()[0])
 
     def chunk_times(self) -> dict[int, float]:
         """Wall time (s) the worker spent on each chunk."""
