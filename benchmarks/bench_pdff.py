@@ -13,8 +13,9 @@ It pins numpy's thread pools to ONE thread (before numpy is imported) and writes
 (b) acceptance: the human arm with covariance adaptation (PDFF index and its bootstrap
     95 % CI, peaks, success rate within R_c), the decay-only control (all joints
     identical), equidistant and inverted arms, for k_T = 1e4 (rtla's default) and
-    k_T = 100 (the original study), each over several seeds (an experiment seed gives
-    a different set of 10 runs).
+    k_T = 100 (the original study), each with rtla's policy (eq. 4-5) and with the
+    original MATLAB code's basis and acceleration cost (``policy="original"``), each
+    over several seeds (an experiment seed gives a different set of 10 runs).
 
 ``--quick`` shrinks the repeats and seeds (a smoke test; figures not comparable).
 """
@@ -92,27 +93,33 @@ def acceptance(seeds: list[int]) -> list[dict]:
         ("equidistant", "adapt"),
         ("inverted", "adapt"),
     ]
-    for reach_weight in (1e4, 100.0):
-        for arm, covariance in variants:
-            for seed in seeds:
-                result = run_pdff(
-                    arm=arm, covariance=covariance, reach_weight=reach_weight, seed=seed
-                )
-                row = {
-                    "arm": arm,
-                    "covariance": covariance,
-                    "reach_weight": reach_weight,
-                    "seed": seed,
-                    **summarise(result),
-                }
-                experiments.append(row)
-                print(
-                    f"k_T={reach_weight:g} {arm:11s} {covariance:5s} seed {seed}: "
-                    f"peaks {row['peak_update_per_joint']} index {row['pdff_index']:.2f} "
-                    f"CI {np.round(row['pdff_index_ci95'], 2).tolist()} share-index "
-                    f"{row['pdff_index_share']:.2f} success {row['success_rate']:.3f}",
-                    flush=True,
-                )
+    runs = [("rtla", k_t, arm, cov) for k_t in (1e4, 100.0) for arm, cov in variants]
+    runs += [("original", k_t, arm, cov) for k_t in (1e4, 100.0) for arm, cov in variants]
+    for policy, reach_weight, arm, covariance in runs:
+        for seed in seeds:
+            result = run_pdff(
+                arm=arm,
+                covariance=covariance,
+                reach_weight=reach_weight,
+                seed=seed,
+                policy=policy,
+            )
+            row = {
+                "policy": policy,
+                "arm": arm,
+                "covariance": covariance,
+                "reach_weight": reach_weight,
+                "seed": seed,
+                **summarise(result),
+            }
+            experiments.append(row)
+            print(
+                f"{policy:8s} k_T={reach_weight:g} {arm:11s} {covariance:5s} seed {seed}: "
+                f"peaks {row['peak_update_per_joint']} index {row['pdff_index']:.2f} "
+                f"CI {np.round(row['pdff_index_ci95'], 2).tolist()} share-index "
+                f"{row['pdff_index_share']:.2f} success {row['success_rate']:.3f}",
+                flush=True,
+            )
     return experiments
 
 
@@ -151,14 +158,15 @@ def markdown(report: dict) -> str:
         "the total (what the paper's figure marks). Success = final mean within "
         "R_c = 1 cm.",
         "",
-        "| k_T | arm | covariance | seed | peak updates | index (95 % CI) | share index | "
-        "success | median final distance |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| policy | k_T | arm | covariance | seed | peak updates | index (95 % CI) | "
+        "share index | success | median final distance |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in report["experiments"]:
         low, high = row["pdff_index_ci95"]
         lines.append(
-            f"| {row['reach_weight']:g} | {row['arm']} | {row['covariance']} | {row['seed']} | "
+            f"| {row['policy']} | {row['reach_weight']:g} | {row['arm']} | {row['covariance']} | "
+            f"{row['seed']} | "
             f"{row['peak_update_per_joint']} | {fmt(row['pdff_index'])} "
             f"({fmt(low)}, {fmt(high)}) | {fmt(row['pdff_index_share'])} | "
             f"{100 * row['success_rate']:.1f} % | "
@@ -166,19 +174,20 @@ def markdown(report: dict) -> str:
         )
     lines += ["", "## Summary over seeds", ""]
     lines += [
-        "| k_T | arm | covariance | mean index | seeds with CI above 0 | mean share index | "
-        "mean success |",
-        "|---|---|---|---|---|---|---|",
+        "| policy | k_T | arm | covariance | mean index | seeds with CI above 0 | "
+        "mean share index | mean success |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     groups: dict[tuple, list[dict]] = {}
     for row in report["experiments"]:
-        groups.setdefault((row["reach_weight"], row["arm"], row["covariance"]), []).append(row)
-    for (reach_weight, arm, covariance), rows in groups.items():
+        key = (row["policy"], row["reach_weight"], row["arm"], row["covariance"])
+        groups.setdefault(key, []).append(row)
+    for (policy, reach_weight, arm, covariance), rows in groups.items():
         index = [r["pdff_index"] for r in rows if r["pdff_index"] is not None]
         share = [r["pdff_index_share"] for r in rows if r["pdff_index_share"] is not None]
         above = sum(1 for r in rows if (r["pdff_index_ci95"][0] or -1) > 0)
         lines.append(
-            f"| {reach_weight:g} | {arm} | {covariance} | "
+            f"| {policy} | {reach_weight:g} | {arm} | {covariance} | "
             f"{fmt(float(np.mean(index)) if index else None)} | {above}/{len(rows)} | "
             f"{fmt(float(np.mean(share)) if share else None)} | "
             f"{100 * np.mean([r['success_rate'] for r in rows]):.1f} % |"

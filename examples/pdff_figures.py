@@ -4,8 +4,8 @@
 
 Runs the four experiments of ``rtla pdff --compare`` (human, equidistant and inverted
 arms with covariance adaptation, and the decay-only control on the human arm) with
-the default settings and seed 0, plus the human arm with the original k_T = 100, and
-writes small PNGs (each < 300 kB).
+the default settings and seed 0, plus the human arm with the original k_T = 100 and
+with the original code's policy, and writes small PNGs (each < 300 kB).
 """
 
 from __future__ import annotations
@@ -45,10 +45,13 @@ def main(out: Path = OUT) -> list[Path]:
         path = out / f"human_{suffix}.png"
         _save(builder(human), path)
         written.append(path)
-    original = run_pdff(seed=0, reach_weight=100.0)
-    path = out / "human-kT100_share.png"
-    _save(share_figure(original), path)
-    written.append(path)
+    for name, settings in [
+        ("human-kT100", {"reach_weight": 100.0}),
+        ("human-original", {"policy": "original"}),
+    ]:
+        path = out / f"{name}_share.png"
+        _save(share_figure(run_pdff(seed=0, **settings)), path)
+        written.append(path)
     path = out / "compare.png"
     _save(compare_figure(results), path, dpi=60)
     written.append(path)

@@ -148,9 +148,40 @@ def test_config_rejects_bad_values():
         {"covariance": "fixed"},
         {"arm": "octopus"},
         {"rollouts": 1},
+        {"policy": "matlab"},
     ]:
         with pytest.raises(ConfigurationError):
             PDFFConfig(**bad)
+
+
+# ------------------------------------------------------------- original policy
+def test_original_policy_matches_a_hand_written_matlab_style_rollout():
+    """task_maturation.m: unnormalised Gaussians (w = 0.4 T / B, centres 4w..T-4w),
+    executed for 0.6 s, reach and comfort at the end, k_t 0.5 sum_t (N+1-n) qdd^2 / 21."""
+    arm = arm_from_spec("human")
+    goal = np.array([0.3, 0.5])
+    task = PDFFConfig(policy="original", reach_weight=100.0).make_task(arm, goal)
+    theta = np.random.default_rng(0).normal(0.0, 3.0, (5, 6))
+    width = 0.4 * 0.5 / 5
+    centers = np.linspace(4 * width, 0.5 - 4 * width, 5)
+    times = [k * 0.02 for k in range(31)]  # 0:dt:0.6
+    q = np.zeros(6)
+    qd = np.zeros(6)
+    acceleration = 0.0
+    for k, t in enumerate(times):
+        qdd = np.exp(-0.5 * (t - centers) ** 2 / width**2) @ theta
+        acceleration += 1e-5 * np.sum(0.5 * qdd**2 * np.arange(6, 0, -1)) / 21
+        if k > 0:
+            qd = qd + 0.02 * qdd
+            q = q + 0.02 * qd
+    angles = np.cumsum(q)
+    tip = np.array([arm.link_lengths @ np.cos(angles), arm.link_lengths @ np.sin(angles)])
+    expected = acceleration + 100 * np.sum((tip - goal) ** 2) + np.max(np.abs(q))
+    outcome = task.evaluate(theta)
+    assert float(outcome["cost"]) == pytest.approx(expected, rel=1e-12)
+    np.testing.assert_allclose(outcome["final_configuration"], q, atol=1e-12)
+    trajectory = task.trajectory(theta)
+    np.testing.assert_allclose(trajectory.q[-1], q, atol=1e-12)
 
 
 # ------------------------------------------------------------------ experiment

@@ -30,9 +30,11 @@ This module does no I/O and no plotting (see :mod:`rtla.cli.pdff` and
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -42,6 +44,7 @@ from rtla.arms import arm_from_spec
 from rtla.arms.base import Arm
 from rtla.errors import ConfigurationError
 from rtla.pibb import PIBBSettings
+from rtla.rollout.kinematic import ClosedFormRollout
 from rtla.solve import solve
 from rtla.task import ReachSettings, ReachTask
 
@@ -52,6 +55,9 @@ MORPHOLOGIES = ("human", "equidistant", "inverted")
 #: study's initial 0.05 I and absolute floor 0.05 a pure decay would do nothing at
 #: all; 1.0 decays by 0.95 per update to the floor in about 58 updates.
 DECAY_INITIAL_COVARIANCE = 1.0
+
+#: Policies: rtla's (eq. 4-5 of the specification) or the original MATLAB code's.
+POLICIES = ("rtla", "original")
 
 #: Goal of the posture figure (m, scaled by the arm's reach).
 POSTURE_GOAL = (0.0, 0.5)
@@ -173,6 +179,59 @@ def _interval(samples: np.ndarray) -> list[float]:
     return [float(low), float(high)]
 
 
+# ------------------------------------------------------------- the original policy
+class OriginalBasis:
+    """The basis functions of the original MATLAB code (``task_maturation.m``).
+
+    Unnormalised Gaussians ``exp(-(t - c_b)^2 / (2 w^2))`` with ``w = 0.4 T / B`` and
+    centres equally spaced over ``[4 w, T - 4 w]``, executed for ``1.2 T`` (0.6 s for
+    T = 0.5 s) on the grid ``t_k = k dt``. It offers the attributes of
+    :class:`rtla.policy.RBFBasis` that the roll-outs use.
+
+    Parameters
+    ----------
+    n_basis, duration, dt
+        B, T and the time step (s).
+    execution
+        Execution time as a multiple of T.
+    """
+
+    def __init__(self, n_basis: int, duration: float, dt: float, execution: float = 1.2) -> None:
+        self.n_basis = n_basis
+        self.duration = execution * duration
+        self.kernel_width = 0.4 * duration / n_basis
+        self.centers = np.linspace(4 * self.kernel_width, duration - 4 * self.kernel_width, n_basis)
+        self.n_steps = max(1, math.floor(self.duration / dt + 1e-9))
+        self.step = dt
+        self.times = dt * np.arange(self.n_steps + 1)
+        self.matrix = self.activations(self.times)
+        self.matrix.setflags(write=False)
+
+    def activations(self, t: np.ndarray) -> np.ndarray:
+        """``exp(-(t - c_b)^2 / (2 w^2))``, shape ``(..., B)``."""
+        t = np.asarray(t, dtype=float)[..., None]
+        return np.exp(-0.5 * (t - self.centers) ** 2 / self.kernel_width**2)
+
+    def accelerations(self, theta: np.ndarray) -> np.ndarray:
+        """``(..., B, N) -> (..., M + 1, N)``."""
+        return self.matrix @ np.asarray(theta, dtype=float)
+
+
+class OriginalRollout(ClosedFormRollout):
+    """Closed-form roll-out with the original code's acceleration cost.
+
+    Same semi-implicit Euler integration as :class:`rtla.ClosedFormRollout`; the
+    acceleration cost is ``k_t sum_k 0.5 sum_n w_n qdd_{k,n}^2`` over every time step
+    (t_0 included, no factor dt), as in ``task_maturation.m``.
+    """
+
+    @cached_property
+    def gram(self) -> np.ndarray:
+        """``0.5 G^T G`` over all steps, shape ``(B, B)``."""
+        matrix = self.basis.matrix
+        return 0.5 * (matrix.T @ matrix)
+
+
 # ------------------------------------------------------------------------ experiment
 @dataclass(frozen=True)
 class PDFFConfig:
@@ -213,6 +272,10 @@ class PDFFConfig:
         Bootstrap samples for the confidence intervals.
     posture_goal
         Goal of the posture figure, in units of the reach (solved once per run).
+    policy
+        ``"rtla"`` (normalised Gaussians over [0, T], eq. 4-5) or ``"original"``
+        (:class:`OriginalBasis` and :class:`OriginalRollout`: the basis, execution
+        time and acceleration cost of the original MATLAB code).
 
     Notes
     -----
@@ -239,6 +302,7 @@ class PDFFConfig:
     reach_weight: float = 1e4
     bootstrap: int = 1000
     posture_goal: tuple[float, float] | None = POSTURE_GOAL
+    policy: str = "rtla"
 
     def __post_init__(self) -> None:
         arm_from_spec(self.arm)
@@ -252,6 +316,7 @@ class PDFFConfig:
         integer(self.runs, "runs", minimum=1)
         integer(self.updates, "updates", minimum=1)
         choice(self.covariance, "covariance", ("adapt", "decay"))
+        choice(self.policy, "policy", POLICIES)
         integer(self.bootstrap, "bootstrap", minimum=1)
         if self.initial_covariance is not None:
             positive(self.initial_covariance, "initial_covariance")
@@ -292,6 +357,13 @@ class PDFFConfig:
             reach_weight=self.reach_weight,
             allow_unreachable=True,  # grid goals on the unit circle sit at exactly full reach
         )
+
+    def make_task(self, arm: Arm, goals: np.ndarray) -> ReachTask:
+        """The (batched) reach task of ``goals`` with this experiment's policy and costs."""
+        rollout = None
+        if self.policy == "original":
+            rollout = OriginalRollout(OriginalBasis(self.n_basis, self.duration, self.dt))
+        return ReachTask(arm, goals, rollout=rollout, settings=self.reach_settings())
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form."""
@@ -485,10 +557,9 @@ def run_pdff(
     else:
         goals = random_goals(arm, int(config.goals), np.random.default_rng(streams[0]))
     n_goals, runs = goals.shape[0], config.runs
-    reach_settings = config.reach_settings()
     pibb_settings = config.pibb_settings()
     # Task t = run * G + goal: run-major, so reshape(R, G) recovers the pairs.
-    task = ReachTask(arm, np.tile(goals, (runs, 1)), settings=reach_settings)
+    task = config.make_task(arm, np.tile(goals, (runs, 1)))
     result = solve(
         task, seed=np.random.default_rng(streams[1]), settings=pibb_settings, progress=progress
     )
@@ -510,7 +581,7 @@ def run_pdff(
     posture_theta = posture_distance = posture_goal = None
     if config.posture_goal is not None:
         posture_goal = np.asarray(config.posture_goal, float) * arm.reach
-        posture_task = ReachTask(arm, np.tile(posture_goal, (runs, 1)), settings=reach_settings)
+        posture_task = config.make_task(arm, np.tile(posture_goal, (runs, 1)))
         posture = solve(
             posture_task, seed=np.random.default_rng(streams[3]), settings=pibb_settings
         )
@@ -559,6 +630,9 @@ def compare_settings() -> list[dict[str, Any]]:
 __all__ = [
     "DECAY_INITIAL_COVARIANCE",
     "MORPHOLOGIES",
+    "POLICIES",
+    "OriginalBasis",
+    "OriginalRollout",
     "PDFFConfig",
     "PDFFResult",
     "bootstrap_index",

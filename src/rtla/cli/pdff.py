@@ -151,6 +151,13 @@ def pdff(
         float, typer.Option(help="k_T on the squared distance (the study used 100).")
     ] = 1e4,
     bootstrap: Annotated[int, typer.Option(help="Bootstrap samples for the 95 % CIs.")] = 1000,
+    policy: Annotated[
+        str,
+        typer.Option(
+            help="rtla (normalised basis over [0, T], eq. 4-5) | original (the MATLAB "
+            "code's basis, 1.2 T execution and acceleration cost)."
+        ),
+    ] = "rtla",
     compare: Annotated[
         bool,
         typer.Option(
@@ -187,6 +194,7 @@ def pdff(
         "dt": dt,
         "reach_weight": reach_weight,
         "bootstrap": bootstrap,
+        "policy": policy,
     }
     if compare:
         if arm is not None or covariance is not None:

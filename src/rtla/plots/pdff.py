@@ -25,7 +25,6 @@ from matplotlib.patches import Circle
 from rtla.arms import arm_from_spec
 from rtla.pdff import PDFFResult
 from rtla.plots.reach import draw_arm, draw_postures
-from rtla.task import ReachTask
 
 FIGURE_FILES = {
     "share": "pdff_share.png",
@@ -186,7 +185,7 @@ def posture_figure(result: PDFFResult) -> Figure:
     if result.posture_theta is None or result.posture_goal is None:
         ax.text(0.5, 0.5, "no posture goal in this experiment", ha="center", transform=ax.transAxes)
         return fig
-    task = ReachTask(arm, result.posture_goal, settings=result.config.reach_settings())
+    task = result.config.make_task(arm, result.posture_goal)
     distances = np.asarray(result.posture_distance)
     median_run = int(np.argsort(distances)[len(distances) // 2])
     for r, theta in enumerate(result.posture_theta):
