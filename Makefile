@@ -30,6 +30,7 @@ export MKL_NUM_THREADS ?= 1
 export MPLBACKEND := Agg
 
 DEMO_TARGETS := demo-reach
+DEMO_TARGETS += demo-pdff
 
 .PHONY: help venv install install-test demo $(DEMO_TARGETS) test lint format bench clean distclean
 
@@ -69,6 +70,10 @@ demo-reach: $(VENV)/.installed
 	$(RTLA) reach --arm human --goal 0 0.5 --seed 0 --out $(DEMO_DIR)/reach
 	$(RTLA) reach --arm planar:0.5,0.3,0.2 --goal -0.3 -0.4 --start 0.5 0.2 -0.3 \
 		--seed 0 --out $(DEMO_DIR)/reach-3link
+
+# Proximodistal freeing of joints: three arms and the decay control side by side.
+demo-pdff: $(VENV)/.installed
+	$(RTLA) pdff --compare --seed 0 --out $(DEMO_DIR)/pdff
 
 # ---------------------------------------------------------------------- test, lint
 test: $(VENV)/.installed-test
