@@ -280,6 +280,9 @@ def test_cli_json_end_to_end(tmp_path: Path):
         ["--eliteness", "-1"],
         ["--compare", "--arm", "human"],
         ["--reach-weight", "0"],
+        ["--seed", "-1"],
+        ["--policy", "matlab"],
+        ["--goals", "-3"],
     ],
 )
 def test_cli_bad_input_exits_2_with_one_line(args, capsys):

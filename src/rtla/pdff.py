@@ -314,6 +314,8 @@ class PDFFConfig:
         else:
             integer(self.goals, "goals", minimum=1)
         integer(self.runs, "runs", minimum=1)
+        if self.seed is not None:
+            integer(self.seed, "seed", minimum=0)
         integer(self.updates, "updates", minimum=1)
         choice(self.covariance, "covariance", ("adapt", "decay"))
         choice(self.policy, "policy", POLICIES)
@@ -556,6 +558,8 @@ def run_pdff(
         goals = goal_grid(arm)
     else:
         goals = random_goals(arm, int(config.goals), np.random.default_rng(streams[0]))
+    if goals.shape[0] == 0:
+        raise ConfigurationError(f"no goal of the grid lies in the reachable set of {arm.spec}")
     n_goals, runs = goals.shape[0], config.runs
     pibb_settings = config.pibb_settings()
     # Task t = run * G + goal: run-major, so reshape(R, G) recovers the pairs.
