@@ -20,6 +20,7 @@ import numpy as np
 from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
+from matplotlib.ticker import NullFormatter
 
 from rtla.arms.base import Arm
 
@@ -87,9 +88,8 @@ def error_map_figure(
             ax.legend(loc="upper right", fontsize=7, markerscale=5)
     assert scatter is not None
     bar = figure.colorbar(scatter, ax=list(axes), shrink=0.85)
-    bar.set_label("final distance to goal (m)")
-    bar.ax.axhline(radius, color="r", lw=1.5)
-    bar.ax.text(1.6, radius, " R_c", color="r", va="center", transform=bar.ax.get_yaxis_transform())
+    bar.set_label(f"final distance to goal (m); red line: R_c = {1000 * radius:.3g} mm")
+    bar.ax.axhline(radius, color="r", lw=2)
     if title:
         figure.suptitle(title)
     return figure
@@ -129,6 +129,10 @@ def learning_curve_figure(records: Sequence[dict[str, Any]], title: str = "") ->
     right.set_ylabel("final distance (m)")
     right.grid(alpha=0.3, which="both")
     right.legend(fontsize=8)
+    for ax in (left, right):
+        ax.set_xticks(n)
+        ax.set_xticklabels([f"{int(v)}" for v in n])
+        ax.xaxis.set_minor_formatter(NullFormatter())
     if title:
         figure.suptitle(title)
     return figure
