@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import rtla
-from conftest import loop_cost, loop_forward
+from conftest import loop_cost, loop_forward, loop_rollout
 
 ARM = rtla.PlanarArm([0.5, 0.3, 0.2])
 
@@ -199,3 +199,34 @@ def test_settings_round_trip():
     task = rtla.ReachTask(ARM, (0.2, 0.2), settings=settings)
     assert task.n_basis == 3
     assert task.radius == 0.05
+
+
+class _OtherArm(rtla.PlanarArm):
+    """Not a PlanarArm by type: evaluate() takes its generic forward-kinematics path."""
+
+
+@pytest.mark.parametrize("block", [1, 7, 8192])
+def test_evaluation_in_blocks_matches_the_reference(monkeypatch, block):
+    monkeypatch.setattr(rtla.task, "_BLOCK", block)
+    rng = np.random.default_rng(8)
+    goals = rng.uniform(-0.6, 0.6, size=(3, 2))
+    starts = rng.uniform(-1, 1, size=(3, 3))
+    thetas = rng.normal(scale=15, size=(3, 5, 5, 3))  # 15 samples: several blocks
+    reference = rtla.ReachTask(ARM, goals, starts).reference_cost(thetas)
+    joint_major = np.ascontiguousarray(thetas.swapaxes(-1, -2)).swapaxes(-1, -2)  # PI^BB layout
+    assert not joint_major.flags.c_contiguous
+    for arm, layout in [(ARM, thetas), (ARM, joint_major), (_OtherArm(ARM.link_lengths), thetas)]:
+        task = rtla.ReachTask(arm, goals, starts)
+        out = task.evaluate(layout)
+        np.testing.assert_allclose(out["cost"], reference, rtol=1e-9)
+        for g in range(3):
+            for k in range(5):
+                q = loop_rollout_final(thetas[g, k], starts[g])
+                np.testing.assert_allclose(out["final_configuration"][g, k], q, atol=1e-9)
+                np.testing.assert_allclose(
+                    out["final_position"][g, k], loop_forward(ARM.link_lengths, q), atol=1e-9
+                )
+
+
+def loop_rollout_final(theta, start):
+    return loop_rollout(theta, start, 5, 0.5, 1 / 50)[0][-1]

@@ -292,14 +292,18 @@ class PIBB:
         """
         index = np.flatnonzero(self.active)
         k = self.settings.rollouts
+        every = index.size == self.n_tasks  # no fancy-indexed copies then
+        factor = self._factor if every else self._factor[index]
+        mean = self._mean if every else self._mean[index]
         noise = self.rng.standard_normal((index.size, k, self._groups, self._size))
         if self._diagonal:
-            offsets = self._factor[index][:, None] * noise
+            noise *= factor[:, None]
+            offsets = noise
         else:
-            offsets = np.einsum("gqij,gkqj->gkqi", self._factor[index], noise)
+            offsets = np.einsum("gqij,gkqj->gkqi", factor, noise)
         if self.settings.include_mean:
             offsets[:, 0] = 0.0
-        samples = self._mean[index][:, None] + offsets
+        samples = mean[:, None] + offsets
         self._pending = (index, offsets)
         thetas = self._to_theta(samples)
         return thetas[0] if self.single else thetas

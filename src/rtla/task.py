@@ -17,11 +17,15 @@ import numpy as np
 
 from rtla._validate import finite_array, positive
 from rtla.arms.base import Arm
+from rtla.arms.planar import PlanarArm
 from rtla.cost import CostWeights, acceleration_cost, comfort_cost, joint_weights, reach_cost
 from rtla.errors import ConfigurationError
 from rtla.policy import RBFBasis
 from rtla.rollout.base import Rollout, Trajectory
 from rtla.rollout.kinematic import ClosedFormRollout, SteppedRollout
+
+#: Samples per block in the closed-form evaluation (temporaries of a block stay in cache).
+_BLOCK = 8192
 
 
 @dataclass(frozen=True)
@@ -176,7 +180,7 @@ class ReachTask:
         """The tasks ``index`` selects (batched tasks only), same settings and roll-out."""
         goal = np.broadcast_to(self.goal, (*self.task_shape, self.arm.dim))[index]
         start = np.broadcast_to(self.start, (*self.task_shape, self.n_joints))[index]
-        self._fused  # noqa: B018 -- build the cached matrix once, shared by every subset
+        self._fused_joint_major  # noqa: B018 -- build the cached matrices once, for every subset
         sub = object.__new__(ReachTask)
         sub.__dict__.update(self.__dict__)  # settings, basis, roll-out and cached matrices
         sub.goal, sub.start = goal, start
@@ -217,6 +221,16 @@ class ReachTask:
         acceleration = np.kron(root.T, np.diag(scale))
         return np.ascontiguousarray(np.hstack([displacement, acceleration]))
 
+    @cached_property
+    def _fused_joint_major(self) -> np.ndarray | None:
+        """:attr:`_fused` with its rows in joint-major order (theta flattened as (N, B))."""
+        fused = self._fused
+        if fused is None:
+            return None
+        b, n = self.theta_shape
+        reordered = fused.reshape(b, n, -1).transpose(1, 0, 2).reshape(b * n, -1)
+        return np.ascontiguousarray(reordered)
+
     def evaluate(self, thetas: Any) -> dict[str, np.ndarray]:
         """Everything about the roll-outs of ``thetas`` in one pass.
 
@@ -233,16 +247,11 @@ class ReachTask:
         fused = self._fused
         n = self.n_joints
         if fused is not None:
-            lead = thetas.shape[:-2]
-            flat = thetas.reshape(-1, thetas.shape[-2] * n) @ fused
-            final_q = start + flat[:, :n].reshape(*lead, n)
-            acceleration = np.einsum("ij,ij->i", flat[:, n:], flat[:, n:]).reshape(lead)
-        else:
-            final_q = self.rollout.final_configuration(thetas, start)
-            acceleration = (
-                self.weights.acceleration_weight
-                * self.rollout.weighted_square_acceleration(thetas, joint_weights(n))
-            )
+            return self._evaluate_fused(thetas, start, goal, fused)
+        final_q = self.rollout.final_configuration(thetas, start)
+        acceleration = self.weights.acceleration_weight * self.rollout.weighted_square_acceleration(
+            thetas, joint_weights(n)
+        )
         final_position = self.arm.forward(final_q)
         squared = np.sum((final_position - goal) ** 2, axis=-1)
         reach = self.weights.reach_weight * squared
@@ -255,6 +264,74 @@ class ReachTask:
             "distance": np.sqrt(squared),
             "final_configuration": final_q,
             "final_position": final_position,
+        }
+
+    def _evaluate_fused(
+        self, thetas: np.ndarray, start: np.ndarray, goal: np.ndarray, fused: np.ndarray
+    ) -> dict[str, np.ndarray]:
+        """The closed form, in blocks of samples with samples along rows.
+
+        One GEMM per block gives ``q(T) - q0`` and the square-root-weighted
+        accelerations of every sample as the ROWS of an ``(n + BN, block)`` array, so
+        the reductions over joints (cumulative angles, largest angle, sum of squares)
+        are operations between long rows rather than over a short last axis. Blocks
+        of :data:`_BLOCK` samples keep the temporaries in cache (a single pass over
+        100,000 samples spends about half its time on fresh memory).
+        """
+        n, dim = self.n_joints, self.arm.dim
+        lead = thetas.shape[:-2]
+        total = int(np.prod(lead, dtype=int))
+        swapped = thetas.swapaxes(-1, -2)
+        if swapped.flags.c_contiguous and not thetas.flags.c_contiguous:
+            # joint-major memory (e.g. PI^BB samples): use it as is, no copy
+            flat = swapped.reshape(total, thetas.shape[-2] * n)
+            fused = self._fused_joint_major
+        else:
+            flat = thetas.reshape(total, thetas.shape[-2] * n)
+        starts = np.broadcast_to(start, (*lead, n)).reshape(total, n)
+        goals = np.broadcast_to(goal, (*lead, dim)).reshape(total, dim)
+        weights = self.weights
+        planar = type(self.arm) is PlanarArm
+        lengths = self.arm.link_lengths if planar else None
+        final_q = np.empty((total, n))
+        final_position = np.empty((total, dim))
+        squared = np.empty(total)
+        comfort = np.empty(total)
+        acceleration = np.empty(total)
+        for first in range(0, total, _BLOCK):
+            block = slice(first, min(first + _BLOCK, total))
+            rows = fused.T @ flat[block].T  # (n + BN, b)
+            accelerations = rows[n:]
+            np.square(accelerations, out=accelerations)
+            acceleration[block] = accelerations.sum(axis=0)
+            q_rows = rows[:n]
+            q_rows += starts[block].T
+            final_q[block] = q_rows.T
+            comfort[block] = np.abs(q_rows).max(axis=0)
+            if planar:
+                absolute = q_rows.copy()
+                for joint in range(1, n):
+                    absolute[joint] += absolute[joint - 1]
+                x = lengths @ np.cos(absolute)
+                y = lengths @ np.sin(absolute)
+                final_position[block, 0] = x
+                final_position[block, 1] = y
+                goal_rows = goals[block]
+                squared[block] = (x - goal_rows[:, 0]) ** 2 + (y - goal_rows[:, 1]) ** 2
+            else:
+                position = self.arm.forward(final_q[block])
+                final_position[block] = position
+                squared[block] = np.sum((position - goals[block]) ** 2, axis=-1)
+        comfort *= weights.comfort_weight
+        reach = weights.reach_weight * squared
+        return {
+            "cost": (reach + comfort + acceleration).reshape(lead),
+            "reach": reach.reshape(lead),
+            "comfort": comfort.reshape(lead),
+            "acceleration": acceleration.reshape(lead),
+            "distance": np.sqrt(squared).reshape(lead),
+            "final_configuration": final_q.reshape(*lead, n),
+            "final_position": final_position.reshape(*lead, dim),
         }
 
     def cost(self, thetas: Any) -> np.ndarray:
