@@ -170,3 +170,15 @@ def test_invalid_configurations_name_the_field():
             _config(**changes)
     with pytest.raises(ConfigurationError, match="backend"):
         make_backend("cluster")
+
+
+def test_python_examples_of_docs_babbling_run():
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parent.parent / "docs" / "babbling.md").read_text()
+    blocks = re.findall(r"^```python\n(.*?)^```", text, re.DOTALL | re.MULTILINE)
+    assert len(blocks) >= 3
+    namespace: dict = {"__name__": "__docs__"}
+    for number, block in enumerate(blocks, start=1):
+        exec(compile(block, f"docs/babbling.md[block {number}]", "exec"), namespace)
