@@ -93,6 +93,12 @@ def bench_single(arm: rtla.PlanarArm, n_goals: int) -> dict:
         success.append(result.success)
         distance.append(result.final_distance)
     times, success = np.array(times), np.array(success)
+    # Diagnostic (not timed): how many updates the unsolved goals need with a larger budget.
+    longer = settings.__class__(**{**settings.to_dict(), "updates": 400})
+    needed = [
+        rtla.solve(rtla.ReachTask(arm, goal=goals[i]), seed=int(i), settings=longer).updates
+        for i in np.flatnonzero(~success)
+    ]
     return {
         "goals": n_goals,
         "median_wall_time_s": float(np.median(times)),
@@ -103,6 +109,7 @@ def bench_single(arm: rtla.PlanarArm, n_goals: int) -> dict:
         "max_updates": int(np.max(updates)),
         "median_final_distance_m": float(np.median(distance)),
         "unsolved_goal_radii_m": np.linalg.norm(goals[~success], axis=-1).round(4).tolist(),
+        "unsolved_goals_updates_with_400": [int(u) for u in needed],
     }
 
 
@@ -114,6 +121,13 @@ def bench_batch(arm: rtla.PlanarArm, n_goals: int) -> dict:
     task = rtla.ReachTask(arm, goal=goals)
     result = rtla.solve(task, seed=1, settings=settings)
     elapsed = time.perf_counter() - started
+    radius = np.linalg.norm(goals, axis=-1) / arm.reach
+    bands = [(0.0, 0.5), (0.5, 0.8), (0.8, 0.9), (0.9, 0.95), (0.95, 1.0 + 1e-12)]
+    by_radius = {}
+    for low, high in bands:
+        inside = (radius >= low) & (radius < high)
+        rate = float(np.mean(result.success[inside])) if inside.any() else None
+        by_radius[f"{low:.2f}-{min(high, 1.0):.2f}"] = rate
     return {
         "goals": n_goals,
         "wall_time_s": elapsed,
@@ -121,6 +135,7 @@ def bench_batch(arm: rtla.PlanarArm, n_goals: int) -> dict:
         "success_rate": float(np.mean(result.success)),
         "median_updates": float(np.median(result.updates)),
         "total_rollouts": int(np.nansum(np.nanmax(result.history["rollouts"], axis=0))),
+        "success_rate_by_relative_radius": by_radius,
     }
 
 
@@ -211,20 +226,34 @@ def figures(cost: dict, single: dict, batch: dict) -> list[dict]:
 
 
 def markdown(report: dict) -> str:
+    def number(value: float) -> str:
+        return f"{value:,.0f}" if value >= 1000 else f"{value:,.2f}"
+
+    baseline = report.get("baseline")
     lines = [
         "# Core benchmark (issue 2)",
         "",
         f"Command: `{report['command']}`; one thread; arm `{ARM_SPEC}` (6-DOF), B = 5, K = 20.",
         "",
-        "| figure | value | target | pass |",
-        "|---|---:|---:|:---:|",
     ]
-    for row in report["figures"]:
-        value = row["value"]
-        text = f"{value:,.0f}" if value >= 1000 else f"{value:,.2f}"
+    if baseline:
+        lines += [
+            f"'before': {baseline['note'] or baseline['source']} (1-min load "
+            f"{baseline['load_average_1min']:.2f}), measured just before this run.",
+            "",
+            "| figure | before | value | target | pass |",
+            "|---|---:|---:|---:|:---:|",
+        ]
+    else:
+        lines += ["| figure | value | target | pass |", "|---|---:|---:|:---:|"]
+    for index, row in enumerate(report["figures"]):
+        before = ""
+        if baseline:
+            old = baseline["figures"][index]
+            before = f" {number(old['value'])} {old['unit']} |"
         lines.append(
-            f"| {row['figure']} | {text} {row['unit']} | {row['target_text']} {row['unit']} "
-            f"| {'pass' if row['pass'] else 'FAIL'} |"
+            f"| {row['figure']} |{before} {number(row['value'])} {row['unit']} | "
+            f"{row['target_text']} {row['unit']} | {'pass' if row['pass'] else 'FAIL'} |"
         )
     cost, single, batch = report["cost"], report["single"], report["batch"]
     lines += [
@@ -240,10 +269,18 @@ def markdown(report: dict) -> str:
         f"{single['success_rate'] * 100:.0f} %, median {single['median_updates']:.0f} updates "
         f"(max {single['max_updates']}), median final distance "
         f"{single['median_final_distance_m'] * 1e3:.2f} mm; radii of unsolved goals: "
-        f"{single['unsolved_goal_radii_m'] or 'none'}.",
+        f"{single['unsolved_goal_radii_m'] or 'none'} (with 400 updates allowed they need "
+        f"{single['unsolved_goals_updates_with_400'] or '-'}).",
         f"- (c) {batch['goals']} goals in {batch['wall_time_s']:.3f} s "
         f"({batch['goals_per_s']:,.0f} goals/s), success {batch['success_rate'] * 100:.1f} %, "
-        f"median {batch['median_updates']:.0f} updates, {batch['total_rollouts']:,} roll-outs.",
+        f"median {batch['median_updates']:.0f} updates, {batch['total_rollouts']:,} roll-outs; "
+        "success by goal radius / reach: "
+        + ", ".join(
+            f"{band} {rate * 100:.1f} %"
+            for band, rate in batch["success_rate_by_relative_radius"].items()
+            if rate is not None
+        )
+        + ".",
         "",
         "Machine: "
         f"{report['machine']['cpu_count']} CPUs ({report['machine']['processor']}), Python "
@@ -258,6 +295,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="tiny sizes (smoke test)")
     parser.add_argument("--out", type=Path, default=RESULTS, help="results folder")
+    parser.add_argument(
+        "--baseline",
+        type=Path,
+        help="a core.json of an earlier run (e.g. another commit): adds a 'before' column",
+    )
+    parser.add_argument("--note", default="", help="free text stored with the results")
     args = parser.parse_args(argv)
     sizes = (2_000, 5, 50) if args.quick else (100_000, 50, 1_000)
     arm = rtla.arm_from_spec(ARM_SPEC)
@@ -266,6 +309,7 @@ def main(argv: list[str] | None = None) -> int:
     batch = bench_batch(arm, sizes[2])
     report = {
         "command": "python benchmarks/bench_core.py" + (" --quick" if args.quick else ""),
+        "note": args.note,
         "quick": args.quick,
         "figures": figures(cost, single, batch),
         "cost": cost,
@@ -273,6 +317,14 @@ def main(argv: list[str] | None = None) -> int:
         "batch": batch,
         "machine": machine(),
     }
+    if args.baseline is not None:
+        before = json.loads(args.baseline.read_text())
+        report["baseline"] = {
+            "source": str(args.baseline),
+            "note": before.get("note", ""),
+            "figures": before["figures"],
+            "load_average_1min": before["machine"]["load_average_1min"],
+        }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "core.json").write_text(json.dumps(report, indent=2) + "\n")
     text = markdown(report)
