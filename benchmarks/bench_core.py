@@ -139,6 +139,28 @@ def bench_batch(arm: rtla.PlanarArm, n_goals: int) -> dict:
     }
 
 
+VARIANTS = ({"eliteness": 20.0}, {"initial_covariance": 1.0}, {"updates": 200})
+
+
+def bench_variants(arm: rtla.PlanarArm, n_goals: int) -> list[dict]:
+    """Not targets: how other PI^BB settings fare on the goals of (c) (default K = 20)."""
+    goals = area_uniform_goals(arm, n_goals, np.random.default_rng(7))
+    task = rtla.ReachTask(arm, goal=goals)
+    rows = []
+    for variant in VARIANTS:
+        fields = {"rollouts": 20, "updates": 100, "stop_on_success": True, **variant}
+        result = rtla.solve(task, seed=1, settings=rtla.PIBBSettings(**fields))
+        rows.append(
+            {
+                "settings": variant,
+                "success_rate": float(np.mean(result.success)),
+                "median_updates": float(np.median(result.updates)),
+                "wall_time_s": result.wall_time_s,
+            }
+        )
+    return rows
+
+
 def blas_info() -> list[dict]:
     try:
         from threadpoolctl import threadpool_info
@@ -282,6 +304,18 @@ def markdown(report: dict) -> str:
         )
         + ".",
         "",
+        "Other PI^BB settings on the goals of (c) (diagnostic, not targets; defaults are "
+        "those of the PDFF study):",
+        "",
+        "| settings | success | median updates | wall time |",
+        "|---|---:|---:|---:|",
+        *(
+            f"| {', '.join(f'{k}={v}' for k, v in row['settings'].items())} | "
+            f"{row['success_rate'] * 100:.1f} % | {row['median_updates']:.0f} | "
+            f"{row['wall_time_s']:.2f} s |"
+            for row in report["variants"]
+        ),
+        "",
         "Machine: "
         f"{report['machine']['cpu_count']} CPUs ({report['machine']['processor']}), Python "
         f"{report['machine']['python']}, numpy {report['machine']['numpy']}, 1-min load "
@@ -307,6 +341,7 @@ def main(argv: list[str] | None = None) -> int:
     cost = bench_cost(arm, sizes[0])
     single = bench_single(arm, sizes[1])
     batch = bench_batch(arm, sizes[2])
+    variants = bench_variants(arm, sizes[2])
     report = {
         "command": "python benchmarks/bench_core.py" + (" --quick" if args.quick else ""),
         "note": args.note,
@@ -315,6 +350,7 @@ def main(argv: list[str] | None = None) -> int:
         "cost": cost,
         "single": single,
         "batch": batch,
+        "variants": variants,
         "machine": machine(),
     }
     if args.baseline is not None:
