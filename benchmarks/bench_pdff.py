@@ -73,6 +73,9 @@ def summarise(result) -> dict:
         "pdff_index_ci95",
         "pdff_index_share",
         "pdff_index_share_ci95",
+        "centroid_update_per_joint",
+        "pdff_index_centroid",
+        "pdff_index_centroid_ci95",
         "peaks_ordered",
         "success_rate",
         "final_distance_m_median",
@@ -117,7 +120,8 @@ def acceptance(seeds: list[int]) -> list[dict]:
                 f"{policy:8s} k_T={reach_weight:g} {arm:11s} {covariance:5s} seed {seed}: "
                 f"peaks {row['peak_update_per_joint']} index {row['pdff_index']:.2f} "
                 f"CI {np.round(row['pdff_index_ci95'], 2).tolist()} share-index "
-                f"{row['pdff_index_share']:.2f} success {row['success_rate']:.3f}",
+                f"{row['pdff_index_share']:.2f} centroid-index {row['pdff_index_centroid']:.2f} "
+                f"success {row['success_rate']:.3f}",
                 flush=True,
             )
     return experiments
@@ -175,8 +179,8 @@ def markdown(report: dict) -> str:
     lines += ["", "## Summary over seeds", ""]
     lines += [
         "| policy | k_T | arm | covariance | mean index | seeds with CI above 0 | "
-        "mean share index | mean success |",
-        "|---|---|---|---|---|---|---|---|",
+        "mean share index | mean centroid index | centroid CI above 0 | mean success |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     groups: dict[tuple, list[dict]] = {}
     for row in report["experiments"]:
@@ -186,10 +190,14 @@ def markdown(report: dict) -> str:
         index = [r["pdff_index"] for r in rows if r["pdff_index"] is not None]
         share = [r["pdff_index_share"] for r in rows if r["pdff_index_share"] is not None]
         above = sum(1 for r in rows if (r["pdff_index_ci95"][0] or -1) > 0)
+        centroid = [r["pdff_index_centroid"] for r in rows if r["pdff_index_centroid"] is not None]
+        above_centroid = sum(1 for r in rows if (r["pdff_index_centroid_ci95"][0] or -1) > 0)
         lines.append(
             f"| {policy} | {reach_weight:g} | {arm} | {covariance} | "
             f"{fmt(float(np.mean(index)) if index else None)} | {above}/{len(rows)} | "
             f"{fmt(float(np.mean(share)) if share else None)} | "
+            f"{fmt(float(np.mean(centroid)) if centroid else None)} | "
+            f"{above_centroid}/{len(rows)} | "
             f"{100 * np.mean([r['success_rate'] for r in rows]):.1f} % |"
         )
     return "\n".join(lines) + "\n"

@@ -26,6 +26,7 @@ from rtla.errors import ConfigurationError
 from rtla.pdff import (
     PDFFConfig,
     bootstrap_index,
+    centroid_updates,
     exploration_share,
     goal_grid,
     pdff_index,
@@ -98,6 +99,13 @@ def test_peak_detection_first_maximum_and_flat_curves():
     curves[:, 2] = 0.1 + 1e-15 * np.sin(np.arange(11))  # flat up to rounding noise
     curves[10, 2] = 0.1
     np.testing.assert_array_equal(peak_updates(curves), [3, 0, 0])
+
+
+def test_centroid_is_the_exploration_weighted_mean_update_above_the_floor():
+    curves = np.full((6, 3), 0.05)
+    curves[[1, 3], 0] = [1.05, 3.05]  # excess 1 at u=1, 3 at u=3 -> (1 + 9) / 4
+    curves[:, 1] = 0.05 + np.arange(6)  # excess u -> sum u^2 / sum u = 55 / 15
+    np.testing.assert_allclose(centroid_updates(curves, 0.05), [2.5, 55 / 15, 0.0])
 
 
 def test_share_sums_to_one_per_update():
@@ -194,6 +202,7 @@ def test_decay_control_explores_identically_on_every_joint():
     expected = np.maximum(1.0 * 0.95 ** np.arange(71), 0.05)
     np.testing.assert_allclose(explored[0, :, 0], expected, rtol=1e-12)
     assert np.isnan(result.pdff_index)
+    assert np.isnan(result.pdff_index_centroid)
     assert np.all(result.peak_update == 0)
     np.testing.assert_allclose(result.share, 1 / result.n_joints)
 
@@ -207,6 +216,7 @@ def test_human_arm_frees_proximal_joints_first(human):
     assert human.pdff_index > 0
     assert human.pdff_index_ci95[0] > 0
     assert human.pdff_index_share > 0
+    assert human.pdff_index_centroid_ci95[0] > 0
     # The base joint peaks first and explores most.
     assert human.peak_update[0] == human.peak_update.min()
     assert human.peak_exploration[0] == human.peak_exploration.max()

@@ -17,6 +17,9 @@ Measures (:class:`PDFFResult`):
   confidence interval over runs (runs are resampled with replacement and the index is
   computed on the run-averaged curves of each bootstrap sample). It is NaN when all
   joints peak at the same update (no order at all, e.g. the decay control);
+* a companion index on the exploration-weighted mean update of each joint above the
+  floor (its "centroid"), which is robust where a low, flat curve makes the argmax
+  jump by several updates;
 * the learning curve (mean cost, mean and median distance, success rate per update),
   the final distances and the success rate (within R_c).
 
@@ -138,12 +141,25 @@ def pdff_index(curves: np.ndarray) -> np.ndarray:
     return spearman(np.arange(peaks.shape[-1]), peaks)
 
 
+def centroid_updates(curves: np.ndarray, floor: float, decimals: int = 12) -> np.ndarray:
+    """Exploration-weighted mean update of each curve above ``floor``:
+    ``sum_u u (e_u - floor)^+ / sum_u (e_u - floor)^+``, ``(..., U + 1, N) -> (...,
+    N)``; 0 for a curve that never rises above the floor. A robust companion of the
+    peak update for low, flat curves."""
+    excess = np.clip(np.round(curves - floor, decimals), 0.0, None)
+    total = excess.sum(axis=-2)
+    updates = np.arange(curves.shape[-2], dtype=float)[:, None]
+    weighted = (excess * updates).sum(axis=-2)
+    return np.divide(weighted, total, out=np.zeros_like(total), where=total > 0)
+
+
 def bootstrap_index(
     run_curves: np.ndarray,
     n_bootstrap: int,
     rng: np.random.Generator,
     *,
     share: bool = False,
+    centroid_floor: float | None = None,
 ) -> np.ndarray:
     """PDFF index of ``n_bootstrap`` resamples of the runs.
 
@@ -157,6 +173,8 @@ def bootstrap_index(
         Generator for the resampling.
     share
         Use the peaks of the exploration share instead of the magnitude.
+    centroid_floor
+        If given, rank the :func:`centroid_updates` above this floor instead of peaks.
 
     Returns
     -------
@@ -166,6 +184,9 @@ def bootstrap_index(
     runs = run_curves.shape[0]
     picks = rng.integers(0, runs, size=(n_bootstrap, runs))
     means = run_curves[picks].mean(axis=1)  # (n_bootstrap, U + 1, N)
+    if centroid_floor is not None:
+        centroids = centroid_updates(means, centroid_floor)
+        return spearman(np.arange(centroids.shape[-1]), centroids)
     if share:
         means = exploration_share(means)
     return pdff_index(means)
@@ -404,6 +425,13 @@ class PDFFResult:
         ``peak_share_update`` (NaN when all joints tie).
     pdff_index_ci95, pdff_index_share_ci95 : list of float
         Bootstrap 95 % intervals over runs.
+    centroid_update : numpy.ndarray
+        Per joint, the exploration-weighted mean update above the absolute floor
+        (:func:`centroid_updates`), ``(N,)``.
+    pdff_index_centroid : float
+        Spearman correlation of joint index and ``centroid_update``.
+    pdff_index_centroid_ci95 : list of float
+        Its bootstrap 95 % interval.
     bootstrap_indices, bootstrap_indices_share : numpy.ndarray
         The bootstrap samples, ``(n_bootstrap,)``.
     cost_curve, distance_curve, median_distance_curve, success_curve : numpy.ndarray
@@ -439,6 +467,9 @@ class PDFFResult:
     pdff_index_ci95: list[float]
     pdff_index_share: float
     pdff_index_share_ci95: list[float]
+    centroid_update: np.ndarray
+    pdff_index_centroid: float
+    pdff_index_centroid_ci95: list[float]
     bootstrap_indices: np.ndarray = field(repr=False)
     bootstrap_indices_share: np.ndarray = field(repr=False)
     cost_curve: np.ndarray = field(repr=False)
@@ -497,6 +528,9 @@ class PDFFResult:
             "pdff_index_ci95": list(self.pdff_index_ci95),
             "pdff_index_share": self.pdff_index_share,
             "pdff_index_share_ci95": list(self.pdff_index_share_ci95),
+            "centroid_update_per_joint": self.centroid_update.tolist(),
+            "pdff_index_centroid": self.pdff_index_centroid,
+            "pdff_index_centroid_ci95": list(self.pdff_index_centroid_ci95),
             "peaks_ordered": self.peaks_ordered,
             "final_distance_m_median": self.final_distance_m_median,
             "final_distance_m_max": float(np.max(self.final_distance)),
@@ -581,6 +615,10 @@ def run_pdff(
     rng = np.random.default_rng(streams[2])
     boot = bootstrap_index(exploration_runs, config.bootstrap, rng)
     boot_share = bootstrap_index(exploration_runs, config.bootstrap, rng, share=True)
+    floor = config.min_eigenvalue
+    centroid = centroid_updates(mean_curve, floor)
+    index_centroid = float(spearman(np.arange(n), centroid))
+    boot_centroid = bootstrap_index(exploration_runs, config.bootstrap, rng, centroid_floor=floor)
     distance = history["distance_m"]  # (U + 1, R G)
     posture_theta = posture_distance = posture_goal = None
     if config.posture_goal is not None:
@@ -607,6 +645,9 @@ def run_pdff(
         pdff_index_ci95=_interval(boot),
         pdff_index_share=index_share,
         pdff_index_share_ci95=_interval(boot_share),
+        centroid_update=centroid,
+        pdff_index_centroid=index_centroid,
+        pdff_index_centroid_ci95=_interval(boot_centroid),
         bootstrap_indices=boot,
         bootstrap_indices_share=boot_share,
         cost_curve=history["cost"].mean(axis=1),
@@ -640,6 +681,7 @@ __all__ = [
     "PDFFConfig",
     "PDFFResult",
     "bootstrap_index",
+    "centroid_updates",
     "compare_settings",
     "exploration_share",
     "goal_grid",

@@ -97,6 +97,7 @@ def _summary(result: PDFFResult) -> str:
         f"(exploration {np.round(result.peak_exploration, 2).tolist()}), "
         f"PDFF index {fmt(result.pdff_index)} (95 % CI {fmt(low)} to {fmt(high)}); share peaks "
         f"{result.peak_share_update.tolist()}, index {fmt(result.pdff_index_share)}; "
+        f"centroid index {fmt(result.pdff_index_centroid)}; "
         f"success {100 * result.success_rate:.1f} %, median final distance "
         f"{1000 * result.final_distance_m_median:.2f} mm, {result.wall_time_s:.2f} s"
     )

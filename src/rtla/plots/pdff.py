@@ -48,6 +48,14 @@ def _index_text(result: PDFFResult, share: bool = False) -> str:
     return f"PDFF index {value:+.2f} [{low:+.2f}, {high:+.2f}]"
 
 
+def _centroid_text(result: PDFFResult) -> str:
+    value = result.pdff_index_centroid
+    low, high = result.pdff_index_centroid_ci95
+    if not np.isfinite(value):
+        return "centroid index n/a"
+    return f"centroid index {value:+.2f} [{low:+.2f}, {high:+.2f}]"
+
+
 def _label(result: PDFFResult) -> str:
     if result.config.covariance == "decay":
         return f"{result.arm_spec}, decay control"
@@ -144,7 +152,10 @@ def exploration_figure(result: PDFFResult) -> Figure:
     peaks = ", ".join(
         f"{v:.2f}@{u}" for v, u in zip(result.peak_exploration, result.peak_update, strict=True)
     )
-    ax.set_title(f"{_label(result)}: peaks {peaks}\n{_index_text(result)}", fontsize=9)
+    ax.set_title(
+        f"{_label(result)}: peaks {peaks}\n{_index_text(result)}; {_centroid_text(result)}",
+        fontsize=9,
+    )
     return fig
 
 
@@ -242,8 +253,8 @@ def compare_figure(results: Sequence[PDFFResult]) -> Figure:
         )
         draw_exploration(axes[2, c], result, legend=c == columns - 1)
         axes[2, c].set_title(
-            f"magnitude peaks {result.peak_update.tolist()}\n{_index_text(result)}; "
-            f"success {100 * result.success_rate:.0f} %",
+            f"magnitude peaks {result.peak_update.tolist()}\n{_index_text(result)}\n"
+            f"{_centroid_text(result)}; success {100 * result.success_rate:.0f} %",
             fontsize=8,
         )
     return fig
