@@ -134,6 +134,10 @@ def run(arm_name: str, mode: str, args, figures: dict) -> list[dict]:
         row = evaluate(model, task, reference, solve_s + time.perf_counter() - began)
         rows.append({"model": name, **row})
         print(f"[{arm_name}/{mode}] {name}: {row['one_shot_success']:.4f}", flush=True)
+        if model.kind == "nearest":
+            figures.setdefault("maps", {})[f"{arm_name}/{mode}/nearest, independent"] = row[
+                "errors_m"
+            ]
     began = time.perf_counter()
     consistent = make_consistent(arm, train_goals, train_starts, solved.theta, passes=2)
     consistent_s = time.perf_counter() - began
@@ -148,21 +152,26 @@ def run(arm_name: str, mode: str, args, figures: dict) -> list[dict]:
         row = evaluate(model, task, reference, train_s)
         rows.append({"model": name, **row})
         print(f"[{arm_name}/{mode}] {name}: {row['one_shot_success']:.4f}", flush=True)
-        if model.kind == "nearest":
-            figures.setdefault("maps", {})[f"{arm_name}/{mode}/nearest"] = row["errors_m"]
+        if model.kind == "local_linear":
+            figures.setdefault("maps", {})[f"{arm_name}/{mode}/local linear, consistent"] = row[
+                "errors_m"
+            ]
 
     # ---- models trained on the task cost
     steps = args.steps
+    fixed3 = arm_name == "3dof" and mode == "fixed"
     amortised = [
-        ("amortised, theta output, 1 head", dict(output="theta", heads=1), mode == "fixed"),
-        ("amortised, theta output, 8 heads", dict(output="theta", heads=8), mode == "fixed"),
-        ("amortised, posture output, 1 head", dict(heads=1), True),
+        ("amortised, theta output, 1 head", dict(output="theta", heads=1), fixed3),
+        ("amortised, theta output, 8 heads", dict(output="theta", heads=8), fixed3),
+        ("amortised, posture output, 1 head", dict(heads=1), mode == "fixed"),
         ("amortised, posture output, 8 heads (best)", dict(heads=8), True),
     ]
     for name, options, wanted in amortised:
         if not wanted or (args.quick and "best" not in name):
             continue
-        model = AmortisedRTM(arm, start_mode=mode, steps=steps, eval_every=250, **options)
+        if steps is not None:
+            options = {**options, "steps": steps}
+        model = AmortisedRTM(arm, start_mode=mode, eval_every=250, **options)
         model.fit(seed=0)
         row = evaluate(model, task, reference, model.training_time_s)
         rows.append({"model": name, **row})
@@ -175,6 +184,8 @@ def run(arm_name: str, mode: str, args, figures: dict) -> list[dict]:
         if "best" in name:
             figures.setdefault("maps", {})[f"{arm_name}/{mode}/amortised"] = row["errors_m"]
             figures.setdefault("goals", {})[f"{arm_name}/{mode}"] = goals
+            chosen = np.argmin(model.predict_candidates(goals, starts)["cost"], axis=1)
+            figures.setdefault("heads", {})[f"{arm_name}/{mode}"] = chosen
     for row in rows:
         row.update({"arm": ARMS[arm_name], "start_mode": mode})
     return rows
@@ -232,7 +243,8 @@ def markdown(rows: list[dict], meta: dict) -> str:
         "",
         f"{meta['test_goals']} held-out goals uniform over the reachable area per setting; "
         f"label-based models use {meta['train_goals']} solved training goals; amortised "
-        f"models train {meta['steps']} steps of 1024 sampled goals. R_c = 1 % of reach. "
+        f"models train {meta['steps'] or 'the default'} steps of 1024 sampled goals. "
+        "R_c = 1 % of reach. "
         "Cost gap: mean one-shot cost (eq. 3) vs PI^BB from scratch per goal (100 updates); "
         "negative = cheaper. Query ms of the reference row = solve time per goal (batched). "
         f"Threads: {meta['threads']}. Run: `{meta['command']}`.",
@@ -298,8 +310,15 @@ def draw(figures: dict, directory: Path) -> None:
         pairs = [(k, v) for k, v in maps.items() if k.startswith(arm_mode + "/")]
         if not pairs:
             continue
-        fig, axes = plt.subplots(1, len(pairs), figsize=(5 * len(pairs), 4.4), squeeze=False)
-        for ax, (key, errors) in zip(axes[0], pairs, strict=True):
+        heads = figures.get("heads", {}).get(arm_mode)
+        panels = len(pairs) + (heads is not None)
+        fig, axes = plt.subplots(1, panels, figsize=(4.6 * panels, 4.2), squeeze=False)
+        if heads is not None:
+            ax = axes[0][-1]
+            ax.scatter(goals[:, 0], goals[:, 1], c=heads, s=5, cmap="tab10", vmin=0, vmax=9)
+            ax.set_aspect("equal")
+            ax.set_title(f"{arm_mode}: head chosen by the roll-out check", fontsize=9)
+        for ax, (key, errors) in zip(axes[0], pairs, strict=False):
             shown = ax.scatter(
                 goals[:, 0],
                 goals[:, 1],
@@ -326,14 +345,14 @@ def main() -> None:
     args = parser.parse_args()
     args.test_goals = 300 if args.quick else 2000
     args.train_goals = 500 if args.quick else 3000
-    args.steps = 300 if args.quick else 4000
+    args.steps = 300 if args.quick else None  # None: the model's default
     figures: dict = {}
     rows: list[dict] = []
     for arm_name in args.arms:
         for mode in args.modes:
             rows += run(arm_name, mode, args, figures)
         if args.figures is not None and "fixed" in args.modes:
-            sizes = [250, 500] if args.quick else [300, 1000, 3000, 6000]
+            sizes = [250, 500] if args.quick else [300, 1000, 3000]
             figures.setdefault("label_curves", {})[arm_name] = label_curves(arm_name, sizes)
     meta = {
         "test_goals": args.test_goals,

@@ -55,6 +55,8 @@ from rtla.rtm.base import ReachTaskModel, register_model
 from rtla.task import ReachSettings, ReachTask
 
 START_MODES = ("fixed", "varying")
+#: Goals per block in batched prediction (keeps the intermediate arrays in cache).
+PREDICT_CHUNK = 2048
 OUTPUTS = ("posture", "theta")
 
 #: Called every ``eval_every`` steps with (step, total steps, record dict).
@@ -81,8 +83,13 @@ class AmortisedSettings:
         ``warmup_fraction`` of the steps, then cosine decay to
         ``final_lr_fraction * learning_rate``.
     reach_weight_initial, anneal_fraction
-        ``k_T`` grows log-linearly from ``reach_weight_initial`` to the task's
-        ``reach_weight`` over the first ``anneal_fraction`` of the steps.
+        ``k_T`` grows log-linearly from ``reach_weight_initial`` to its final value
+        (see ``reach_weight_boost``) over the first ``anneal_fraction`` of the steps.
+    reach_weight_boost
+        Train towards ``reach_weight_boost`` times the task's ``k_T`` (1: the task's
+        own). A larger ``k_T`` trades a negligible amount of the task's cost (a reach
+        error of 1 mm costs 0.01 at k_T = 1e4) for precision; heads are still chosen,
+        and the model evaluated, with the task's own cost.
     soft_fraction, soft_temperature
         The loss weights heads by ``softmax(-(J_h - min J) / tau)``; tau decays
         linearly from ``soft_temperature`` to 0 (hard min) over ``soft_fraction``.
@@ -97,16 +104,17 @@ class AmortisedSettings:
         learning curve in :attr:`AmortisedRTM.history`).
     """
 
-    hidden: int = 256
+    hidden: int = 128
     layers: int = 4
     heads: int = 8
     output: str = "posture"
-    steps: int = 4000
+    steps: int = 6000
     batch: int = 1024
     learning_rate: float = 2e-3
     warmup_fraction: float = 0.05
     final_lr_fraction: float = 0.01
     reach_weight_initial: float = 10.0
+    reach_weight_boost: float = 10.0
     anneal_fraction: float = 0.6
     soft_fraction: float = 0.5
     soft_temperature: float = 0.3
@@ -126,6 +134,7 @@ class AmortisedSettings:
         integer(self.batch, "batch", minimum=1)
         positive(self.learning_rate, "learning_rate")
         positive(self.reach_weight_initial, "reach_weight_initial")
+        positive(self.reach_weight_boost, "reach_weight_boost")
         choice(self.start_mode, "start_mode", START_MODES)
         positive(self.start_range, "start_range")
         positive(self.soft_temperature, "soft_temperature", allow_zero=True)
@@ -515,9 +524,16 @@ class AmortisedRTM(ReachTaskModel):
         weight = self.settings.reach_weight
         out: dict[str, np.ndarray] = {}
         if self.training.output == "posture":
-            postures = heads.astype(float)
+            # selection only (thetas=False): float32 is precise enough and twice as fast
+            dtype = np.float64 if thetas else np.float32
+            postures = heads.astype(dtype, copy=False)
             cost, _, distance = _posture_cost(
-                closed, postures, starts[:, None], goals[:, None], weight, False
+                closed,
+                postures,
+                starts[:, None].astype(dtype),
+                goals[:, None].astype(dtype),
+                dtype(weight),
+                False,
             )
             out["postures"] = postures
             if thetas:
@@ -536,13 +552,20 @@ class AmortisedRTM(ReachTaskModel):
         return out
 
     def _predict(self, goals: np.ndarray, starts: np.ndarray) -> np.ndarray:
-        """The cheapest head's theta for every goal, ``(G, B, N)``."""
-        candidates = self._candidates(goals, starts, thetas=False)
-        best = np.argmin(candidates["cost"], axis=1)
-        rows = np.arange(best.size)
-        if "postures" in candidates:
-            return self._closed.thetas_from_postures(candidates["postures"][rows, best], starts)
-        return candidates["thetas"][rows, best]
+        """The cheapest head's theta for every goal, ``(G, B, N)`` (in cache-sized chunks)."""
+        out = np.empty((goals.shape[0], *self.theta_shape))
+        for begin in range(0, goals.shape[0], PREDICT_CHUNK):
+            end = begin + PREDICT_CHUNK
+            chunk_starts = starts[begin:end]
+            candidates = self._candidates(goals[begin:end], chunk_starts, thetas=False)
+            best = np.argmin(candidates["cost"], axis=1)
+            rows = np.arange(best.size)
+            if "postures" in candidates:
+                postures = candidates["postures"][rows, best].astype(float)
+                out[begin:end] = self._closed.thetas_from_postures(postures, chunk_starts)
+            else:
+                out[begin:end] = candidates["thetas"][rows, best]
+        return out
 
     # ------------------------------------------------------------------- saving
     def config(self) -> dict[str, Any]:
@@ -628,7 +651,7 @@ class AmortisedRTM(ReachTaskModel):
             "median_error_m": [],
             "wall_time_s": [],
         }
-        final_weight = self.settings.reach_weight
+        final_weight = self.settings.reach_weight * settings.reach_weight_boost
         initial_weight = min(settings.reach_weight_initial, final_weight)
         log_ratio = math.log(final_weight / initial_weight)
         heads = settings.heads
