@@ -7,6 +7,7 @@ independently of the library code they check.
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 from hypothesis import HealthCheck, settings
@@ -14,9 +15,15 @@ from hypothesis import strategies as st
 
 #: Hypothesis settings of the core property tests: few examples, no deadline (the
 #: machine is shared), so the suite stays fast. Applied per test, not as a global profile.
-FAST = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+#: ``RTLA_HYPOTHESIS_SCALE=20 pytest`` multiplies the example counts for a longer search.
+_SCALE = int(os.environ.get("RTLA_HYPOTHESIS_SCALE", "1"))
+FAST = settings(
+    max_examples=25 * _SCALE, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
 #: For the central property (closed form == stepping), a few more examples.
-THOROUGH = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+THOROUGH = settings(
+    max_examples=60 * _SCALE, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
 
 
 def loop_forward(lengths, q) -> np.ndarray:
