@@ -97,7 +97,10 @@ def evaluate_model(
     task = model.task(goals, starts, allow_unreachable=True)
     if pibb_settings is None:
         stored = model.metadata.get("pibb_settings")
-        pibb_settings = PIBBSettings(**stored) if isinstance(stored, dict) else PIBBSettings()
+        try:
+            pibb_settings = PIBBSettings.from_kwargs(**stored)
+        except (TypeError, ValueError):  # absent or not PI^BB settings: the defaults
+            pibb_settings = PIBBSettings(plateau_updates=20)
     result: dict[str, Any] = {"n_goals": len(goals), "convergence_radius_m": task.radius}
     result.update(query_times(model, goals, starts))
     thetas = model.predict(goals, starts)

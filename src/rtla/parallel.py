@@ -12,8 +12,9 @@ be a module-level function and payloads plain data (numpy arrays, dicts, numbers
     (default: all cores), forked where the platform allows (else spawned).
 ``ray``
     Ray tasks: ``ray.init(address=...)`` joins a cluster, without an address a local
-    one with ``num_cpus=workers`` is started (and shut down afterwards). Ray is
-    imported only when this backend is used (``pip install "ray[default]"``).
+    one with ``num_cpus=workers`` is started (and shut down afterwards); one warm-up
+    task per CPU starts the workers before the real work. Ray is imported only when
+    this backend is used (``pip install "ray[default]"``).
 """
 
 from __future__ import annotations
@@ -106,7 +107,9 @@ class RayBackend(SerialBackend):
 
     name = "ray"
 
-    def __init__(self, workers: int | None = None, address: str | None = None) -> None:
+    def __init__(
+        self, workers: int | None = None, address: str | None = None, warm: bool = True
+    ) -> None:
         try:
             import ray
         except ImportError:
@@ -125,6 +128,11 @@ class RayBackend(SerialBackend):
                 ray.init(num_cpus=self.workers, include_dashboard=False, **options)
             self._started = True
         self._remote: dict[Callable, Any] = {}
+        if warm:
+            # Start one worker per CPU and import rtla there, so that the first work
+            # items do not pay for worker start-up.
+            warm_up = ray.remote(num_cpus=1)(_warm_up)
+            ray.get([warm_up.remote() for _ in range(self.workers)])
 
     def map_unordered(self, function: Callable[[Any], Any], payloads: Iterable[Any]) -> Iterator:
         """Launch one Ray task per payload; yield results as they complete."""
@@ -147,6 +155,13 @@ class RayBackend(SerialBackend):
         if self._started:
             self._ray.shutdown()
             self._started = False
+
+
+def _warm_up() -> int:
+    """Import the babbling code in a worker (Ray warm-up task)."""
+    import rtla.babbling  # noqa: F401
+
+    return os.getpid()
 
 
 def _workers(workers: int | None) -> int:

@@ -178,7 +178,7 @@ def evaluate(
     as_json: Annotated[bool, _JSON] = False,
 ) -> None:
     """Judge a model on held-out goals: success within R_c, errors, cost gap, query time."""
-    from rtla.evaluate import evaluate_model, heldout_goals
+    from rtla.evaluate import evaluate_model, heldout_goals, training_summary
 
     model = _load(model_dir, arm)
     if refine_updates < 0:
@@ -214,7 +214,7 @@ def evaluate(
         "arm": model.arm.spec,
         "goals": source,
         **result,
-        "training_tasks": model.metadata.get("training_data", {}).get("n_tasks"),
+        "training_tasks": training_summary(model).get("n_tasks"),
     }
     write_csv(
         out_dir / "evaluation_goals.csv",
