@@ -19,7 +19,9 @@ so "2 workers" means 2 cores. Writes ``benchmarks/results/babble.json``,
     fitted on the first n babbled tasks (with their hindsight roll-outs), and after
     10 and 30 refinement updates, on 1,000 held-out goals uniform over the reachable
     set, for n = 250 ... 5,000; plus the cost gap to PI^BB from scratch;
-(d) the three strategies (random, competence, bootstrap) at 5,000 tasks, one-shot.
+(d) the three strategies (random, competence, bootstrap) at 5,000 tasks;
+(e) varying starts: a model babbled with starts uniform in [-pi/2, pi/2], and the
+    fixed-start model queried from such starts (through its start correction).
 
 ``--quick`` shrinks every part (smoke test); its figures are not comparable.
 """
@@ -176,6 +178,34 @@ def strategies(goals: int, workdir: Path, n_eval: int) -> list:
     return rows
 
 
+def varying_starts(goals: int, workdir: Path, n_eval: int) -> list:
+    """(e) starts uniform in [-pi/2, pi/2]: a model babbled with varying starts, and the
+    fixed-start model asked from varying starts (the start correction's transfer)."""
+    rows = []
+    vary_dir = workdir / "vary"
+    started = time.perf_counter()
+    run_babble(BabbleConfig(arm=ARM, goals=goals, vary_start=True), vary_dir, workers=2)
+    wall = time.perf_counter() - started
+    vary = load_model(vary_dir)
+    goals_eval, starts = heldout_goals(vary, n_eval, seed=0)  # varying starts
+    for name, model_dir, run_wall in (
+        ("babbled with varying starts", vary_dir, wall),
+        ("babbled from the fixed start", workdir / "local", None),
+    ):
+        model = load_model(model_dir)
+        result = evaluate_model(model, goals_eval, starts, refine_updates=10, scratch=False)
+        rows.append(
+            {
+                "model": name,
+                "wall_s": run_wall,
+                **{f"one_shot_{k}": v for k, v in result["one_shot"].items()},
+                "refined10_success_rate": result["refined"]["success_rate"],
+                "refined10_median_distance_m": result["refined"]["median_distance_m"],
+            }
+        )
+    return rows
+
+
 def figure(rows: list, refines: list[int], path: Path) -> None:
     from rtla.plots.babble import learning_curve_figure, save_figure
 
@@ -281,6 +311,23 @@ def markdown(result: dict) -> str:
                 f"{1000 * row['refined10_median_distance_m']:.2f} mm |"
             )
         lines.append("")
+    if result.get("varying_starts"):
+        lines += [
+            f"## Varying starts (held-out goals with starts uniform in [-pi/2, pi/2], "
+            f"{result['babble']['goals']} tasks)",
+            "",
+            "| model | one-shot success | median | p95 | refined 10: success | median |",
+            "|---|---|---|---|---|---|",
+        ]
+        for row in result["varying_starts"]:
+            lines.append(
+                f"| {row['model']} | {100 * row['one_shot_success_rate']:.1f} % | "
+                f"{1000 * row['one_shot_median_distance_m']:.1f} mm | "
+                f"{1000 * row['one_shot_p95_distance_m']:.1f} mm | "
+                f"{100 * row['refined10_success_rate']:.1f} % | "
+                f"{1000 * row['refined10_median_distance_m']:.2f} mm |"
+            )
+        lines.append("")
     return "\n".join(lines)
 
 
@@ -318,6 +365,8 @@ def main() -> int:
         result["learning_curve"] = learning_curve(workdir / "local", sizes, n_eval, refines)
         print("strategies ...", file=sys.stderr)
         result["strategies"] = strategies(goals, workdir, n_eval)
+        print("varying starts ...", file=sys.stderr)
+        result["varying_starts"] = varying_starts(goals, workdir, n_eval)
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
     RESULTS.mkdir(parents=True, exist_ok=True)
