@@ -230,3 +230,25 @@ def test_evaluation_in_blocks_matches_the_reference(monkeypatch, block):
 
 def loop_rollout_final(theta, start):
     return loop_rollout(theta, start, 5, 0.5, 1 / 50)[0][-1]
+
+
+def test_one_theta_gives_python_float_compatible_scalars():
+    task = rtla.ReachTask(ARM, (0.4, 0.5))
+    out = task.evaluate(np.zeros((5, 3)))
+    for key in ("cost", "reach", "comfort", "acceleration", "distance"):
+        assert isinstance(out[key], float), key  # np.float64: JSON-serialisable as is
+    assert out["final_configuration"].shape == (3,)
+    assert isinstance(task.cost(np.zeros((5, 3))), float)
+
+
+@pytest.mark.parametrize(
+    "module",
+    ["rtla.arms.planar", "rtla.arms.presets", "rtla.task", "rtla.pibb", "rtla.solve"],
+)
+def test_docstring_examples_of_the_core(module):
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0
+    assert result.failed == 0

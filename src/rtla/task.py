@@ -324,12 +324,14 @@ class ReachTask:
                 squared[block] = np.sum((position - goals[block]) ** 2, axis=-1)
         comfort *= weights.comfort_weight
         reach = weights.reach_weight * squared
+        # one theta: numpy scalars (np.float64, a float), as numpy's own reductions give
+        shaped = (lambda a: a.reshape(lead)) if lead else (lambda a: a[0])
         return {
-            "cost": (reach + comfort + acceleration).reshape(lead),
-            "reach": reach.reshape(lead),
-            "comfort": comfort.reshape(lead),
-            "acceleration": acceleration.reshape(lead),
-            "distance": np.sqrt(squared).reshape(lead),
+            "cost": shaped(reach + comfort + acceleration),
+            "reach": shaped(reach),
+            "comfort": shaped(comfort),
+            "acceleration": shaped(acceleration),
+            "distance": shaped(np.sqrt(squared)),
             "final_configuration": final_q.reshape(*lead, n),
             "final_position": final_position.reshape(*lead, dim),
         }
