@@ -60,7 +60,9 @@ def _query_times(model, goals: np.ndarray, starts: np.ndarray) -> tuple[float, f
     return float(np.median(single)), float(many_goals.shape[0] / elapsed)
 
 
-def evaluate(model, task: rtla.ReachTask, reference_cost: np.ndarray, train_s: float) -> dict:
+def evaluate(
+    model, task: rtla.ReachTask, reference_cost: np.ndarray, solved: np.ndarray, train_s: float
+) -> dict:
     """One row of the table for ``model`` on the batched held-out ``task``."""
     reach = task.arm.reach
     thetas = model.predict(task.goal, task.start)
@@ -77,7 +79,11 @@ def evaluate(model, task: rtla.ReachTask, reference_cost: np.ndarray, train_s: f
         "p95_error_pct": float(100 * np.percentile(error, 95) / reach),
         "refined_success": float(np.mean(refined_error < task.radius)),
         "refined_within_0.1pct": float(np.mean(refined_error < 0.001 * reach)),
+        "one_shot_within_0.1pct": float(np.mean(error < 0.001 * reach)),
         "cost_gap_pct": float(100 * (outcome["cost"].mean() / reference_cost.mean() - 1)),
+        "cost_gap_solved_pct": float(
+            100 * (outcome["cost"][solved].mean() / reference_cost[solved].mean() - 1)
+        ),
         "training_s": float(train_s),
         "query_single_ms": 1e3 * single,
         "query_batched_goals_per_s": batched,
@@ -102,13 +108,16 @@ def run(arm_name: str, mode: str, args, figures: dict) -> list[dict]:
     scratch_s = time.perf_counter() - began
     reference = np.asarray(scratch.cost)
     scratch_error = np.asarray(scratch.final_distance)
+    solved_mask = scratch_error < task.radius
     rows = [
         {
             "model": "PI^BB per goal from scratch (100 updates, reference)",
             "one_shot_success": float(np.mean(scratch_error < task.radius)),
             "median_error_pct": float(100 * np.median(scratch_error) / arm.reach),
             "p95_error_pct": float(100 * np.percentile(scratch_error, 95) / arm.reach),
+            "one_shot_within_0.1pct": float(np.mean(scratch_error < 0.001 * arm.reach)),
             "cost_gap_pct": 0.0,
+            "cost_gap_solved_pct": 0.0,
             "query_single_ms": 1e3 * scratch_s / args.test_goals,
         }
     ]
@@ -131,7 +140,7 @@ def run(arm_name: str, mode: str, args, figures: dict) -> list[dict]:
     for name, model in label_models:
         began = time.perf_counter()
         model.fit(points, train_starts, solved.theta)
-        row = evaluate(model, task, reference, solve_s + time.perf_counter() - began)
+        row = evaluate(model, task, reference, solved_mask, solve_s + time.perf_counter() - began)
         rows.append({"model": name, **row})
         print(f"[{arm_name}/{mode}] {name}: {row['one_shot_success']:.4f}", flush=True)
         if model.kind == "nearest":
@@ -149,7 +158,7 @@ def run(arm_name: str, mode: str, args, figures: dict) -> list[dict]:
         began = time.perf_counter()
         model.fit(consistent_points, train_starts, consistent)
         train_s = solve_s + consistent_s + time.perf_counter() - began
-        row = evaluate(model, task, reference, train_s)
+        row = evaluate(model, task, reference, solved_mask, train_s)
         rows.append({"model": name, **row})
         print(f"[{arm_name}/{mode}] {name}: {row['one_shot_success']:.4f}", flush=True)
         if model.kind == "local_linear":
@@ -173,7 +182,7 @@ def run(arm_name: str, mode: str, args, figures: dict) -> list[dict]:
             options = {**options, "steps": steps}
         model = AmortisedRTM(arm, start_mode=mode, eval_every=250, **options)
         model.fit(seed=0)
-        row = evaluate(model, task, reference, model.training_time_s)
+        row = evaluate(model, task, reference, solved_mask, model.training_time_s)
         rows.append({"model": name, **row})
         print(
             f"[{arm_name}/{mode}] {name}: {row['one_shot_success']:.4f} "
@@ -227,9 +236,11 @@ COLUMNS = [
     ("one_shot_success", "one-shot", "{:.2%}"),
     ("median_error_pct", "median err %R", "{:.3f}"),
     ("p95_error_pct", "p95 err %R", "{:.3f}"),
+    ("one_shot_within_0.1pct", "one-shot <0.1%R", "{:.2%}"),
     ("refined_success", "<=10 upd: success", "{:.2%}"),
     ("refined_within_0.1pct", "<=10 upd: <0.1%R", "{:.2%}"),
     ("cost_gap_pct", "cost gap %", "{:+.2f}"),
+    ("cost_gap_solved_pct", "cost gap % (solved)", "{:+.2f}"),
     ("training_s", "train s", "{:.0f}"),
     ("query_single_ms", "query ms", "{:.3f}"),
     ("query_batched_goals_per_s", "goals/s batched", "{:,.0f}"),
@@ -246,7 +257,9 @@ def markdown(rows: list[dict], meta: dict) -> str:
         f"models train {meta['steps'] or 'the default'} steps of 1024 sampled goals. "
         "R_c = 1 % of reach. "
         "Cost gap: mean one-shot cost (eq. 3) vs PI^BB from scratch per goal (100 updates); "
-        "negative = cheaper. Query ms of the reference row = solve time per goal (batched). "
+        "negative = cheaper; '(solved)' averages only over the goals PI^BB solved (its "
+        "failures dominate the plain mean). Query ms of the reference row = solve time "
+        "per goal (batched). "
         f"Threads: {meta['threads']}. Run: `{meta['command']}`.",
         "",
         "| " + " | ".join(title for _, title, _ in COLUMNS) + " |",

@@ -305,7 +305,8 @@ def _theta_cost(
 
 # -------------------------------------------------------------------------------- MLP
 def _silu(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    s = 1.0 / (1.0 + np.exp(-a))
+    with np.errstate(over="ignore"):  # exp(-a) = inf for a << 0 gives s = 0, exactly right
+        s = 1.0 / (1.0 + np.exp(-a))
     return a * s, s
 
 
@@ -355,7 +356,8 @@ class _MLP:
                 z += self.weights[2 * i + 1]
                 if i < pairs - 1:
                     denominator = np.negative(z)
-                    np.exp(denominator, out=denominator)
+                    with np.errstate(over="ignore"):  # inf -> silu = -0, exactly right
+                        np.exp(denominator, out=denominator)
                     denominator += 1.0
                     np.divide(z, denominator, out=z)  # silu(z) = z / (1 + exp(-z))
                 a = z
