@@ -21,7 +21,9 @@ so "2 workers" means 2 cores. Writes ``benchmarks/results/babble.json``,
     set, for n = 250 ... 5,000; plus the cost gap to PI^BB from scratch;
 (d) the three strategies (random, competence, bootstrap) at 5,000 tasks;
 (e) varying starts: a model babbled with starts uniform in [-pi/2, pi/2], and the
-    fixed-start model queried from such starts (through its start correction).
+    fixed-start model queried from such starts (through its start correction);
+(f) hindsight: the NN keyed by the requested goals, by the reached points, and with
+    0, 4 or 16 extra roll-outs per task.
 
 ``--quick`` shrinks every part (smoke test); its figures are not comparable.
 """
@@ -52,6 +54,8 @@ from rtla.store import BabbleStore  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 ARM = "planar:0.5,0.3,0.2"
+#: Timed babbling runs per backend; the fastest is reported (the machine is shared).
+REPEATS = 3
 
 
 def _same_store(a: Path, b: Path) -> bool:
@@ -65,9 +69,14 @@ def babble_timing(goals: int, workdir: Path, ray: bool) -> dict:
     config = BabbleConfig(arm=ARM, goals=goals)
     out: dict = {"goals": goals, "workers": 2}
     local_dir = workdir / "local"
-    started = time.perf_counter()
-    summary = run_babble(config, local_dir, backend="local", workers=2)
-    out["local_wall_s"] = time.perf_counter() - started
+    times = []
+    for _ in range(REPEATS):
+        shutil.rmtree(local_dir, ignore_errors=True)
+        started = time.perf_counter()
+        summary = run_babble(config, local_dir, backend="local", workers=2)
+        times.append(time.perf_counter() - started)
+    out["local_wall_s"] = min(times)
+    out["local_wall_all_s"] = times
     out["local_solve_cpu_s"] = summary["solve_time_s"]
     out["babble_success_rate"] = summary["babble_success_rate"]
     out["babble_median_distance_m"] = summary["babble_median_distance_m"]
@@ -86,9 +95,14 @@ def babble_timing(goals: int, workdir: Path, ray: bool) -> dict:
         out["ray_startup_s"] = time.perf_counter() - started
         try:
             ray_dir = workdir / "ray"
-            started = time.perf_counter()
-            run_babble(config, ray_dir, backend="ray", workers=2)  # joins the running cluster
-            out["ray_wall_s"] = time.perf_counter() - started
+            times = []
+            for _ in range(REPEATS):
+                shutil.rmtree(ray_dir, ignore_errors=True)
+                started = time.perf_counter()
+                run_babble(config, ray_dir, backend="ray", workers=2)  # joins the cluster
+                times.append(time.perf_counter() - started)
+            out["ray_wall_s"] = min(times)
+            out["ray_wall_all_s"] = times
             out["ray_wall_with_startup_s"] = out["ray_wall_s"] + out["ray_startup_s"]
             out["ray_equals_serial"] = _same_store(ray_dir, serial_dir)
         finally:
@@ -206,6 +220,41 @@ def varying_starts(goals: int, workdir: Path, n_eval: int) -> list:
     return rows
 
 
+def hindsight_ablation(goals: int, workdir: Path, n_eval: int) -> list:
+    """(f) what the examples are keyed by, and how many hindsight roll-outs per task."""
+    from rtla.rtm import NearestNeighbourRTM
+
+    rows = []
+    for extra in (0, 4, 16):
+        out = workdir / ("local" if extra == 4 else f"hindsight{extra}")
+        if extra != 4:
+            run_babble(BabbleConfig(arm=ARM, goals=goals, hindsight=extra), out, workers=2)
+        model = load_model(out)
+        goals_eval, starts = heldout_goals(model, n_eval, seed=0)
+        task = model.task(goals_eval, starts, allow_unreachable=True)
+        variants = [(f"reached points + {extra} hindsight roll-outs per task", model)]
+        if extra == 0:
+            with BabbleStore.open(out / "babble.sqlite") as store:
+                tasks = store.tasks()
+            by_goal = NearestNeighbourRTM(model.arm, model.settings).fit(
+                tasks["goal"], tasks["start"], tasks["theta"]
+            )
+            variants.insert(0, ("requested goals (no hindsight)", by_goal))
+        for name, variant in variants:
+            distance = task.evaluate(variant.predict(goals_eval, starts))["distance"]
+            rows.append(
+                {
+                    "keys": name,
+                    "n_examples": variant.n_examples,
+                    "model_mb": sum(a.nbytes for a in variant.arrays().values()) / 1e6,
+                    "success_rate": float(np.mean(distance < task.radius)),
+                    "median_distance_m": float(np.median(distance)),
+                    "p95_distance_m": float(np.quantile(distance, 0.95)),
+                }
+            )
+    return rows
+
+
 def figure(rows: list, refines: list[int], path: Path) -> None:
     from rtla.plots.babble import learning_curve_figure, save_figure
 
@@ -234,7 +283,8 @@ def markdown(result: dict) -> str:
         "| measure | value | target |",
         "|---|---|---|",
         f"| goals | {a['goals']} | 5000 |",
-        f"| local backend, 2 workers: wall time | {a['local_wall_s']:.2f} s | <= 30 s |",
+        f"| local backend, 2 workers: wall time (best of {len(a['local_wall_all_s'])}) "
+        f"| {a['local_wall_s']:.2f} s | <= 30 s |",
         f"| serial backend: wall time | {a['serial_wall_s']:.2f} s | |",
         f"| babbled tasks reaching their goal | {100 * a['babble_success_rate']:.1f} % | |",
         f"| median babbled distance | {1000 * a['babble_median_distance_m']:.2f} mm | |",
@@ -243,7 +293,8 @@ def markdown(result: dict) -> str:
     ]
     if "ray_wall_s" in a:
         lines += [
-            f"| Ray local cluster (2 CPUs), run only | {a['ray_wall_s']:.2f} s "
+            f"| Ray local cluster (2 CPUs), run only (best of {len(a['ray_wall_all_s'])}) "
+            f"| {a['ray_wall_s']:.2f} s "
             f"({a['ray_over_local']:.2f}x local) | <= 2x local |",
             f"| Ray start-up (ray.init) | {a['ray_startup_s']:.2f} s | |",
             f"| Ray incl. start-up | {a['ray_wall_with_startup_s']:.2f} s "
@@ -328,6 +379,20 @@ def markdown(result: dict) -> str:
                 f"{1000 * row['refined10_median_distance_m']:.2f} mm |"
             )
         lines.append("")
+    if result.get("hindsight"):
+        lines += [
+            f"## Hindsight ({result['babble']['goals']} tasks, fixed start, one-shot)",
+            "",
+            "| NN keyed by | examples | model arrays | success | median | p95 |",
+            "|---|---|---|---|---|---|",
+        ]
+        for row in result["hindsight"]:
+            lines.append(
+                f"| {row['keys']} | {row['n_examples']} | {row['model_mb']:.1f} MB | "
+                f"{100 * row['success_rate']:.1f} % | {1000 * row['median_distance_m']:.1f} mm | "
+                f"{1000 * row['p95_distance_m']:.1f} mm |"
+            )
+        lines.append("")
     return "\n".join(lines)
 
 
@@ -367,6 +432,8 @@ def main() -> int:
         result["strategies"] = strategies(goals, workdir, n_eval)
         print("varying starts ...", file=sys.stderr)
         result["varying_starts"] = varying_starts(goals, workdir, n_eval)
+        print("hindsight ...", file=sys.stderr)
+        result["hindsight"] = hindsight_ablation(goals, workdir, n_eval)
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
     RESULTS.mkdir(parents=True, exist_ok=True)
