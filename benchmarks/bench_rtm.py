@@ -31,7 +31,7 @@ import numpy as np
 
 import rtla
 from rtla.rtm import NearestNeighbourRTM, refine, save_model
-from rtla.rtm.amortised import AmortisedRTM, sample_goals, sample_starts
+from rtla.rtm.amortised import AmortisedRTM, gauss_newton_polish, sample_goals, sample_starts
 from rtla.rtm.local_linear import LocalLinearRTM, make_consistent
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -70,6 +70,10 @@ def evaluate(
     error = outcome["distance"]
     refined = refine(thetas, task, updates=10, seed=0)
     refined_error = np.asarray(refined.final_distance)
+    polished = None
+    if isinstance(model, AmortisedRTM):  # the optional Jacobian polish, never a default
+        polished_error = task.distance(gauss_newton_polish(task, thetas, steps=5))
+        polished = float(np.mean(polished_error < 0.001 * reach))
     single, batched = _query_times(model, task.goal, task.start)
     with tempfile.TemporaryDirectory() as tmp:
         size = _dir_size(save_model(model, Path(tmp) / "m"))
@@ -80,6 +84,7 @@ def evaluate(
         "refined_success": float(np.mean(refined_error < task.radius)),
         "refined_within_0.1pct": float(np.mean(refined_error < 0.001 * reach)),
         "one_shot_within_0.1pct": float(np.mean(error < 0.001 * reach)),
+        "gauss_newton_within_0.1pct": polished,
         "cost_gap_pct": float(100 * (outcome["cost"].mean() / reference_cost.mean() - 1)),
         "cost_gap_solved_pct": float(
             100 * (outcome["cost"][solved].mean() / reference_cost[solved].mean() - 1)
@@ -239,6 +244,7 @@ COLUMNS = [
     ("one_shot_within_0.1pct", "one-shot <0.1%R", "{:.2%}"),
     ("refined_success", "<=10 upd: success", "{:.2%}"),
     ("refined_within_0.1pct", "<=10 upd: <0.1%R", "{:.2%}"),
+    ("gauss_newton_within_0.1pct", "GN option: <0.1%R", "{:.2%}"),
     ("cost_gap_pct", "cost gap %", "{:+.2f}"),
     ("cost_gap_solved_pct", "cost gap % (solved)", "{:+.2f}"),
     ("training_s", "train s", "{:.0f}"),
@@ -258,7 +264,9 @@ def markdown(rows: list[dict], meta: dict) -> str:
         "R_c = 1 % of reach. "
         "Cost gap: mean one-shot cost (eq. 3) vs PI^BB from scratch per goal (100 updates); "
         "negative = cheaper; '(solved)' averages only over the goals PI^BB solved (its "
-        "failures dominate the plain mean). Query ms of the reference row = solve time "
+        "failures dominate the plain mean). GN option: share within 0.1 % of reach after "
+        "the optional 5-step Gauss-Newton polish (a Jacobian step, not a default). "
+        "Query ms of the reference row = solve time "
         "per goal (batched). "
         f"Threads: {meta['threads']}. Run: `{meta['command']}`.",
         "",

@@ -266,3 +266,19 @@ def test_mismatched_arrays_are_refused(trained: AmortisedRTM) -> None:
     config["training"] = {**config["training"], "heads": 5}
     with pytest.raises(ConfigurationError, match="outputs"):
         AmortisedRTM.from_config(config, trained.arrays(), ARM3, SETTINGS)
+
+
+def test_gauss_newton_polish_is_optional_and_precise(trained: AmortisedRTM) -> None:
+    from rtla.rtm.amortised import gauss_newton_polish
+
+    rng = np.random.default_rng(11)
+    goals = sample_goals(ARM3, 100, rng) * 0.98
+    starts = rng.uniform(-1, 1, (100, 3))
+    task = trained.task(goals, starts)
+    thetas = trained.predict(goals, starts)
+    polished = gauss_newton_polish(task, thetas, steps=5)
+    assert np.all(task.distance(polished) < 1e-6)
+    # only the final posture moved, along the minimum-effort profile
+    delta = polished - thetas
+    profile = trained._closed.profile
+    np.testing.assert_allclose(delta, profile[:, None] * (delta[:, :1] / profile[0]), atol=1e-12)

@@ -736,3 +736,49 @@ def _learning_rate(settings: AmortisedSettings, frac: float) -> float:
     rest = (frac - warm) / max(1e-12, 1.0 - warm)
     low = settings.final_lr_fraction * peak
     return low + 0.5 * (peak - low) * (1.0 + math.cos(math.pi * min(1.0, rest)))
+
+
+def gauss_newton_polish(
+    task: ReachTask, thetas: np.ndarray, steps: int = 5, damping: float = 1e-6
+) -> np.ndarray:
+    """Optional: damped Gauss-Newton steps on the reach error (uses the arm's Jacobian).
+
+    Not part of any default -- this is a Jacobian step, i.e. closer to inverse kinematics
+    than the specification intends -- but handy when millimetre precision matters more
+    than purity. Each step moves the final posture by
+    ``dq = J^T (J J^T + damping I)^-1 (p_goal - p(T))`` and adds the minimum-effort
+    profile of that move to theta, so the trajectory stays smooth.
+
+    Parameters
+    ----------
+    task
+        A (batched) task on a planar arm.
+    thetas
+        ``(*task_shape, B, N)`` predictions.
+    steps, damping
+        Number of steps and the Levenberg damping (m^2).
+
+    Returns
+    -------
+    numpy.ndarray
+        The polished thetas, same shape.
+    """
+    if not isinstance(task.arm, PlanarArm):
+        raise ConfigurationError("gauss_newton_polish supports planar arms only")
+    integer(steps, "steps", minimum=0)
+    closed = _Closed(task.arm, task.settings)
+    thetas = np.array(thetas, dtype=float)
+    start = np.broadcast_to(task.start, (*task.task_shape, task.n_joints))
+    goal = np.broadcast_to(task.goal, (*task.task_shape, 2))
+    for _ in range(steps):
+        q = start + np.einsum("b,...bn->...n", closed.h, thetas)
+        x, y, cos, sin = _forward_kinematics(closed.lengths, q)
+        # d p / d q_j = sum_{i >= j} L_i (-sin a_i, cos a_i)
+        jx = np.flip(np.cumsum(np.flip(-sin, -1), -1), -1)
+        jy = np.flip(np.cumsum(np.flip(cos, -1), -1), -1)
+        jac = np.stack([jx, jy], axis=-2)  # (..., 2, N)
+        residual = np.stack([goal[..., 0] - x, goal[..., 1] - y], axis=-1)
+        normal = jac @ jac.swapaxes(-1, -2) + damping * np.eye(2)
+        move = (jac.swapaxes(-1, -2) @ np.linalg.solve(normal, residual[..., None]))[..., 0]
+        thetas += move[..., None, :] * closed.profile[:, None]
+    return thetas
