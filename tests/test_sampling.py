@@ -111,3 +111,37 @@ def test_regions_have_equal_area_and_sampling_stays_inside(spec):
     goals = sample_goals(arm, 32_000, rng)
     counts = np.bincount(regions.region_of(goals), minlength=regions.count)
     assert stats.chisquare(counts).pvalue > 1e-3
+
+
+class _OpaqueArm:
+    """A planar arm that hides its annulus: the samplers must use forward kinematics."""
+
+    def __init__(self, spec):
+        self._arm = rtla.arm_from_spec(spec)
+        self.dim, self.n_joints, self.reach = 2, self._arm.n_joints, self._arm.reach
+        self.spec = spec
+
+    def forward(self, q):
+        return self._arm.forward(q)
+
+    def default_start(self):
+        return np.zeros(self.n_joints)
+
+
+def test_arms_without_a_known_annulus_use_the_fk_sampler_and_grid_regions():
+    arm = _OpaqueArm("planar:0.6,0.2,0.1")
+    rng = np.random.default_rng(4)
+    goals = sample_goals(arm, 4000, rng)
+    radius = np.linalg.norm(goals, axis=1)
+    assert radius.min() >= 0.3 - 1e-9 and radius.max() <= 0.9 + 1e-9  # inside the annulus
+    u = _area_fraction_variable(arm._arm, goals)
+    assert abs(np.mean(u < 0.5) - 0.5) < 0.04  # half the area, half the goals
+    regions = Regions(arm, rings=8, rng=rng)  # an 8 x 8 grid over [-reach, reach]^2
+    assert regions.count == 64
+    valid = regions.valid()
+    corner = regions.region_of(np.array([-0.85, -0.85]))  # outside the reach: never valid
+    assert not valid[corner] and valid.sum() >= 30
+    chosen = rng.choice(np.flatnonzero(valid), 500)
+    assert np.array_equal(regions.region_of(regions.sample(chosen, rng)), chosen)
+    with pytest.raises(ConfigurationError, match="cannot reach"):
+        regions.sample(np.array([corner]), rng)
