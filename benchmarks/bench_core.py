@@ -17,7 +17,11 @@ It pins numpy's thread pools to ONE thread (before numpy is imported) and writes
 (c) one batched :func:`rtla.solve` of 1,000 random goals with per-goal early stopping:
     goals/s.
 
-``--quick`` shrinks every part (for a smoke test); its figures are not comparable.
+Every timing is the fastest of several identical runs (7 for (a), :data:`REPEATS` for
+the rest), to filter out other processes on a shared machine. ``--baseline`` adds the
+figures of an earlier ``core.json`` as a 'before' column, e.g. of another commit's core
+run with ``PYTHONPATH=<that commit's src>``. ``--quick`` shrinks every part (a smoke
+test); its figures are not comparable.
 """
 
 from __future__ import annotations
@@ -39,6 +43,9 @@ import numpy as np  # noqa: E402
 import rtla  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
+#: Timed parts (b) and (c) run this often (same seeds, same work) and keep the fastest,
+#: which filters out interference from other processes on a shared machine.
+REPEATS = 3
 ARM_SPEC = "human"
 
 
@@ -66,7 +73,7 @@ def bench_cost(arm: rtla.PlanarArm, n_thetas: int) -> dict:
     thetas = rng.normal(scale=10.0, size=(n_thetas, *task.theta_shape))
     task.cost(thetas[:100])  # warm-up (cached matrices)
     closed_s = best_time(lambda: task.cost(thetas), repeats=7)
-    stepped_s = best_time(lambda: task.reference_cost(thetas), repeats=2)
+    stepped_s = best_time(lambda: task.reference_cost(thetas), repeats=3)
     closed, stepped = task.cost(thetas), task.reference_cost(thetas)
     relative = float(np.max(np.abs(closed - stepped) / np.maximum(np.abs(stepped), 1e-300)))
     return {
@@ -86,9 +93,12 @@ def bench_single(arm: rtla.PlanarArm, n_goals: int) -> dict:
     rtla.solve(rtla.ReachTask(arm, goal=(0.0, 0.5)), seed=0, settings=settings)  # warm-up
     times, updates, success, distance = [], [], [], []
     for index, goal in enumerate(goals):
-        started = time.perf_counter()
-        result = rtla.solve(rtla.ReachTask(arm, goal=goal), seed=index, settings=settings)
-        times.append(time.perf_counter() - started)
+        best = np.inf
+        for _ in range(REPEATS):  # the same seeded solve; the fastest of REPEATS counts
+            started = time.perf_counter()
+            result = rtla.solve(rtla.ReachTask(arm, goal=goal), seed=index, settings=settings)
+            best = min(best, time.perf_counter() - started)
+        times.append(best)
         updates.append(result.updates)
         success.append(result.success)
         distance.append(result.final_distance)
@@ -117,10 +127,13 @@ def bench_batch(arm: rtla.PlanarArm, n_goals: int) -> dict:
     goals = area_uniform_goals(arm, n_goals, np.random.default_rng(7))
     settings = rtla.PIBBSettings(rollouts=20, updates=100, stop_on_success=True)
     rtla.solve(rtla.ReachTask(arm, goal=goals[:10]), seed=0, settings=settings)  # warm-up
-    started = time.perf_counter()
-    task = rtla.ReachTask(arm, goal=goals)
-    result = rtla.solve(task, seed=1, settings=settings)
-    elapsed = time.perf_counter() - started
+    runs = []
+    for _ in range(REPEATS):  # the same seeded batch; the fastest of REPEATS counts
+        started = time.perf_counter()
+        task = rtla.ReachTask(arm, goal=goals)
+        result = rtla.solve(task, seed=1, settings=settings)
+        runs.append(time.perf_counter() - started)
+    elapsed = min(runs)
     radius = np.linalg.norm(goals, axis=-1) / arm.reach
     bands = [(0.0, 0.5), (0.5, 0.8), (0.8, 0.9), (0.9, 0.95), (0.95, 1.0 + 1e-12)]
     by_radius = {}
@@ -131,6 +144,7 @@ def bench_batch(arm: rtla.PlanarArm, n_goals: int) -> dict:
     return {
         "goals": n_goals,
         "wall_time_s": elapsed,
+        "wall_time_runs_s": runs,
         "goals_per_s": n_goals / elapsed,
         "success_rate": float(np.mean(result.success)),
         "median_updates": float(np.median(result.updates)),
@@ -255,7 +269,8 @@ def markdown(report: dict) -> str:
     lines = [
         "# Core benchmark (issue 2)",
         "",
-        f"Command: `{report['command']}`; one thread; arm `{ARM_SPEC}` (6-DOF), B = 5, K = 20.",
+        f"Command: `{report['command']}`; one thread; arm `{ARM_SPEC}` (6-DOF), B = 5, K = 20; "
+        f"timings are the fastest of {REPEATS} identical runs ((a): of 7).",
         "",
     ]
     if baseline:
