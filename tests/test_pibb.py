@@ -222,7 +222,7 @@ def test_exploration_is_the_largest_eigenvalue_of_each_joint_block(structure):
                 expected = np.linalg.eigvalsh(block).max()
             assert exploration[task, joint] == pytest.approx(expected, rel=1e-10)
     single = PIBB(np.zeros((b, n)), seed=5)
-    np.testing.assert_allclose(single.exploration(), np.full(n, 0.05))
+    np.testing.assert_allclose(single.exploration(), np.full(n, PIBBSettings().initial_covariance))
 
 
 def test_batched_updates_are_independent_per_task():
@@ -234,7 +234,7 @@ def test_batched_updates_are_independent_per_task():
     costs = np.random.default_rng(8).uniform(size=(g, k))
     optimiser.tell(costs)
     for task in range(g):
-        weights = hand_weights(costs[task], 10.0)
+        weights = hand_weights(costs[task], PIBBSettings().eliteness)
         np.testing.assert_allclose(
             optimiser.mean[task], np.einsum("k,kbn->bn", weights, samples[task]), rtol=1e-12
         )

@@ -54,7 +54,9 @@ def test_history_keys_and_shapes():
     assert history["exploration"].shape == (records, 3)
     np.testing.assert_array_equal(history["rollouts"][:-1], k * np.arange(1, records))
     assert history["rollouts"][-1] == k * updates + 1  # the final mean is evaluated once more
-    np.testing.assert_allclose(history["exploration"][0], 0.05)  # the initial covariance
+    np.testing.assert_allclose(  # the initial covariance
+        history["exploration"][0], rtla.PIBBSettings().initial_covariance
+    )
     zero = np.zeros(task.theta_shape)
     assert history["cost"][0] == pytest.approx(float(task.cost(zero)))
     assert history["distance_m"][0] == pytest.approx(float(task.distance(zero)))

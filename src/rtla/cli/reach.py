@@ -73,7 +73,12 @@ def reach(
     radius: Annotated[
         float | None, typer.Option(help="Convergence radius R_c in m (default 1 % of reach).")
     ] = None,
-    eliteness: Annotated[float, typer.Option(help="Eliteness h of PI^BB.")] = 10.0,
+    eliteness: Annotated[
+        float, typer.Option(help="Eliteness h of PI^BB.")
+    ] = PIBBSettings.eliteness,
+    initial_covariance: Annotated[
+        float, typer.Option(help="Initial exploration: covariance = this x I.")
+    ] = PIBBSettings.initial_covariance,
     n_basis: Annotated[int, typer.Option("--basis", help="Basis functions B per joint.")] = 5,
     duration: Annotated[float, typer.Option(help="Reach duration T in s.")] = 0.5,
     dt: Annotated[float, typer.Option(help="Integration step in s.")] = 0.02,
@@ -119,7 +124,11 @@ def reach(
     )
     task = ReachTask(arm_model, goal_values, start_values, settings=settings)
     pibb = PIBBSettings(
-        updates=updates, rollouts=rollouts, eliteness=eliteness, stop_on_success=stop_on_success
+        updates=updates,
+        rollouts=rollouts,
+        eliteness=eliteness,
+        initial_covariance=initial_covariance,
+        stop_on_success=stop_on_success,
     )
     with progress_bar("PI^BB updates", updates + 1, enabled=True) as advance:
         result = solve(task, seed=seed, settings=pibb, progress=lambda update, running: advance())
