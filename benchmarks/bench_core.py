@@ -153,7 +153,13 @@ def bench_batch(arm: rtla.PlanarArm, n_goals: int) -> dict:
     }
 
 
-VARIANTS = ({"eliteness": 20.0}, {"initial_covariance": 1.0}, {"updates": 200})
+#: The PDFF study's values of the two settings rtla changes, alone and together.
+VARIANTS = (
+    {"eliteness": 10.0, "initial_covariance": 0.05},
+    {"eliteness": 10.0},
+    {"initial_covariance": 0.05},
+    {"eliteness": 50.0},
+)
 
 
 def bench_variants(arm: rtla.PlanarArm, n_goals: int) -> list[dict]:
@@ -319,8 +325,8 @@ def markdown(report: dict) -> str:
         )
         + ".",
         "",
-        "Other PI^BB settings on the goals of (c) (diagnostic, not targets; defaults are "
-        "those of the PDFF study):",
+        "Other PI^BB settings on the goals of (c) (diagnostic, not targets; rtla's defaults "
+        "are h = 30 and an initial covariance of 2 I, the PDFF study's h = 10 and 0.05 I):",
         "",
         "| settings | success | median updates | wall time |",
         "|---|---:|---:|---:|",
