@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import fields
+from typing import Any, TypeVar
 
 import numpy as np
 
 from rtla.errors import ConfigurationError
+
+SettingsT = TypeVar("SettingsT")
 
 
 def finite_array(value: object, name: str, *, last_dim: int | None = None) -> np.ndarray:
@@ -65,3 +69,17 @@ def choice(value: str, name: str, allowed: Sequence[str]) -> str:
     if value not in allowed:
         raise ConfigurationError(f"{name} must be one of {', '.join(allowed)}; got {value!r}")
     return value
+
+
+def settings_from_kwargs(cls: type[SettingsT], what: str, settings: dict[str, Any]) -> SettingsT:
+    """Build the settings dataclass ``cls`` from keywords, naming any unknown one.
+
+    ``what`` names the settings in the message, e.g. ``"PI^BB"``.
+    """
+    known = {f.name for f in fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(settings) - known)
+    if unknown:
+        raise ConfigurationError(
+            f"unknown {what} setting(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
+        )
+    return cls(**settings)

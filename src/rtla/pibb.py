@@ -24,12 +24,12 @@ its B x B block.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 
-from rtla._validate import choice, integer, positive
+from rtla._validate import choice, integer, positive, settings_from_kwargs
 from rtla.errors import ConfigurationError
 
 COVARIANCE_UPDATES = ("adapt", "decay", "fixed")
@@ -125,13 +125,7 @@ class PIBBSettings:
     @classmethod
     def from_kwargs(cls, **settings: Any) -> PIBBSettings:
         """Build from keyword arguments, naming any unknown one."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(settings) - known)
-        if unknown:
-            raise ConfigurationError(
-                f"unknown PI^BB setting(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
-            )
-        return cls(**settings)
+        return settings_from_kwargs(cls, "PI^BB", settings)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form (for JSON metadata)."""

@@ -9,13 +9,13 @@ batch shape of the goals/starts (``()`` for a single task).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from functools import cached_property
 from typing import Any
 
 import numpy as np
 
-from rtla._validate import finite_array, positive
+from rtla._validate import finite_array, positive, settings_from_kwargs
 from rtla.arms.base import Arm
 from rtla.arms.planar import PlanarArm
 from rtla.cost import CostWeights, acceleration_cost, comfort_cost, joint_weights, reach_cost
@@ -65,13 +65,7 @@ class ReachSettings:
     @classmethod
     def from_kwargs(cls, **settings: Any) -> ReachSettings:
         """Build from keyword arguments, naming any unknown one."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(settings) - known)
-        if unknown:
-            raise ConfigurationError(
-                f"unknown reach setting(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
-            )
-        return cls(**settings)
+        return settings_from_kwargs(cls, "reach", settings)
 
     def basis(self) -> RBFBasis:
         """The basis functions these settings describe."""
