@@ -51,20 +51,22 @@ def _assert_same(a, b):
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     out = tmp_path_factory.mktemp("serial")
-    summary = run_babble(_config(), out, backend="serial")
+    summary = run_babble(_config(), out, backend="serial", model_kind="nearest")
     return out, summary, _contents(out)
 
 
 @pytest.mark.parametrize("workers", [1, 2])
 def test_local_processes_give_the_serial_store(reference, tmp_path, workers):
-    summary = run_babble(_config(), tmp_path, backend="local", workers=workers)
+    summary = run_babble(
+        _config(), tmp_path, backend="local", workers=workers, model_kind="nearest"
+    )
     assert summary["workers"] == workers
     _assert_same(_contents(tmp_path), reference[2])
 
 
 @pytest.mark.skipif(not HAS_RAY, reason='ray is not installed (pip install "ray[default]")')
 def test_ray_local_cluster_gives_the_serial_store(reference, tmp_path):
-    summary = run_babble(_config(), tmp_path, backend="ray", workers=2)
+    summary = run_babble(_config(), tmp_path, backend="ray", workers=2, model_kind="nearest")
     assert summary["backend"] == "ray" and summary["workers"] == 2
     _assert_same(_contents(tmp_path), reference[2])
 

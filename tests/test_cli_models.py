@@ -45,6 +45,8 @@ def model_dir(tmp_path_factory):
         "serial",
         "--seed",
         0,
+        "--model",
+        "nearest",
         "--out",
         out,
         "--json",
@@ -62,6 +64,47 @@ def test_babble_writes_store_model_and_figure(model_dir):
     document = json.loads((model_dir / "model.json").read_text())
     assert document["kind"] == "nearest" and document["arm"] == ARM
     assert document["training_data"]["n_tasks"] == 120
+
+
+def test_babble_default_model_is_the_amortised_one_and_generalises(tmp_path):
+    out = tmp_path / "amortised"
+    code, stdout, err = _run(
+        "babble",
+        "--arm",
+        ARM,
+        "--goals",
+        40,
+        "--backend",
+        "serial",
+        "--train-steps",
+        400,
+        "--out",
+        out,
+        "--json",
+        "--no-plots",
+    )
+    assert code == 0, err
+    summary = json.loads(stdout)
+    assert summary["model"] == "amortised"
+    assert json.loads((out / "model.json").read_text())["kind"] == "amortised"
+    # judged on held-out goals it never saw, against an independent forward kinematics
+    code, stdout, err = _run("evaluate", out, "--n", 200, "--no-scratch", "--json", "--no-plots")
+    assert code == 0, err
+    report = json.loads(stdout)
+    assert report["kind"] == "amortised" and report["one_shot"]["success_rate"] > 0.5
+    goals = tmp_path / "goals.csv"
+    goals.write_text("x,y\n0.4,0.5\n-0.6,-0.3\n")
+    code, stdout, err = _run("predict", out, "--goals", goals, "--json")
+    assert code == 0, err
+    predictions = json.loads(stdout)["predictions"]
+    reached = _fk(np.array([p["final_q"] for p in predictions]))
+    distance = np.linalg.norm(reached - [[0.4, 0.5], [-0.6, -0.3]], axis=1)
+    np.testing.assert_allclose(distance, [p["final_distance_m"] for p in predictions], atol=1e-9)
+
+
+def test_babble_rejects_an_unknown_model(tmp_path):
+    code, _, err = _run("babble", "--arm", ARM, "--goals", 5, "--model", "gp", "--out", tmp_path)
+    assert code == 2 and "--model" in err and "Traceback" not in err
 
 
 def test_predict_from_a_goals_file_follows_from_each_rows_start(model_dir, tmp_path):

@@ -111,6 +111,8 @@ ARGS = [
     "serial",
     "--seed",
     "3",
+    "--model",
+    "nearest",
     "--no-plots",
     "--json",
 ]
@@ -175,6 +177,8 @@ def test_resume_with_other_options_is_refused(tmp_path):
         "10",
         "--backend",
         "serial",
+        "--model",
+        "nearest",
         "--no-plots",
         "--out",
         str(out),

@@ -51,6 +51,7 @@ from rtla.arms.base import Arm
 from rtla.errors import ConfigurationError
 from rtla.parallel import make_backend
 from rtla.pibb import PIBBSettings
+from rtla.rtm.base import ReachTaskModel
 from rtla.rtm.nearest import NearestNeighbourRTM
 from rtla.sampling import DEFAULT_START_RANGE, Regions, sample_goals, sample_starts
 from rtla.solve import solve
@@ -59,7 +60,7 @@ from rtla.task import ReachSettings, ReachTask
 
 STRATEGIES = ("random", "competence", "bootstrap")
 
-#: PI^BB settings of babbling: the PDFF settings, stopping each task on a cost plateau.
+#: PI^BB settings of babbling: rtla's defaults, stopping each task on a cost plateau.
 DEFAULT_BABBLE_PIBB: dict[str, Any] = {"updates": 100, "plateau_updates": 20}
 
 #: spawn keys of the probe goals (beyond any chunk index).
@@ -68,6 +69,10 @@ _STEER_PROBES = 2**31 - 2
 
 #: Called after each written chunk with (tasks done, tasks total).
 BabbleProgress = Callable[[int, int], None]
+
+#: Reach task models ``rtla babble --model`` can write; the first is the default.
+MODELS = ("amortised", "nearest", "local_linear")
+DEFAULT_MODEL = MODELS[0]
 
 
 @dataclass(frozen=True)
@@ -246,6 +251,54 @@ def fit_nearest(
     )
 
 
+def fit_model(
+    kind: str,
+    arm: Arm,
+    settings: ReachSettings,
+    examples: dict[str, np.ndarray],
+    config: BabbleConfig,
+    *,
+    train_steps: int | None = None,
+    progress: Callable[[int, int, dict[str, float]], None] | None = None,
+) -> ReachTaskModel:
+    """The reach task model ``kind`` (:data:`MODELS`) for a babbling run."""
+    if kind == "amortised":
+        from rtla.rtm.amortised import AmortisedRTM
+
+        low, high = config.start_range
+        training: dict[str, Any] = {
+            "start_mode": "varying" if config.vary_start else "fixed",
+            "start_range": max(abs(low), abs(high)),
+        }
+        if train_steps is not None:
+            training["steps"] = train_steps
+        return AmortisedRTM(arm, settings, **training).fit(seed=config.seed, progress=progress)
+    if len(examples["points"]) == 0:
+        raise ConfigurationError("no babbled examples to fit a model to")
+    if kind == "local_linear":
+        from rtla.rtm.local_linear import LocalLinearRTM
+
+        return LocalLinearRTM(arm, settings).fit(
+            examples["points"], examples["starts"], examples["thetas"]
+        )
+    return NearestNeighbourRTM(arm, settings).fit(
+        examples["points"], examples["starts"], examples["thetas"]
+    )
+
+
+def babbled_validation(model: ReachTaskModel, tasks: dict[str, np.ndarray]) -> dict[str, float]:
+    """One-shot success of ``model`` on the babbled goals (for a model not fitted to them,
+    a validation set; for one fitted to them, its training error)."""
+    if len(tasks["goal"]) == 0:
+        return {}
+    task = model.task(tasks["goal"], tasks["start"])
+    outcome = task.evaluate(model.predict(tasks["goal"], tasks["start"]))
+    return {
+        "model_success_on_babbled_goals": float(np.mean(outcome["distance"] < task.radius)),
+        "model_median_distance_on_babbled_goals_m": float(np.median(outcome["distance"])),
+    }
+
+
 def probe_set(config: BabbleConfig, arm: Arm, key: int) -> tuple[np.ndarray, np.ndarray]:
     """Probe goals and starts, uniform over the reachable set (seeded by ``key``)."""
     rng = np.random.default_rng(np.random.SeedSequence(config.seed, spawn_key=(key,)))
@@ -373,12 +426,31 @@ def run_babble(
     address: str | None = None,
     resume: bool = False,
     progress: BabbleProgress | None = None,
+    model_kind: str = DEFAULT_MODEL,
+    train_steps: int | None = None,
+    train_progress: Callable[[int, int, dict[str, float]], None] | None = None,
 ) -> dict[str, Any]:
-    """Run (or resume) a babbling run into ``out`` and write the nearest-neighbour model.
+    """Run (or resume) a babbling run into ``out`` and write the reach task model.
 
     ``out`` receives ``babble.sqlite`` (the store) and ``model.npz`` / ``model.json``.
     Returns a JSON-able summary.
+
+    Parameters
+    ----------
+    model_kind
+        The model written at the end (:data:`MODELS`): ``"amortised"`` (default; trained
+        through the task cost on freshly sampled goals, the babbled tasks serve as its
+        validation set), ``"nearest"`` or ``"local_linear"`` (fitted to the babbled
+        examples). The store does not depend on it, so ``--resume`` may change it.
+    train_steps
+        Gradient steps of the amortised model (its default when None).
+    train_progress
+        Called during amortised training with (step, steps, record).
     """
+    if model_kind not in MODELS:
+        raise ConfigurationError(
+            f"model_kind must be one of {', '.join(MODELS)}; got {model_kind!r}"
+        )
     from rtla.rtm.io import save_model
 
     started = time.perf_counter()
@@ -443,7 +515,16 @@ def run_babble(
         tasks = store.tasks()
         examples = examples_from_store(store)
         chunk_time = sum(store.chunk_times().values())
-    model = fit_nearest(arm, settings, examples)
+    final_model = fit_model(
+        model_kind,
+        arm,
+        settings,
+        examples,
+        config,
+        train_steps=train_steps,
+        progress=train_progress,
+    )
+    validation = babbled_validation(final_model, tasks)
     summary = {
         "arm": arm.spec,
         "strategy": config.strategy,
@@ -461,6 +542,8 @@ def run_babble(
         "chunks": n_chunks,
         "chunk_size": config.chunk_size,
         "store": STORE_NAME,
+        "model": model_kind,
+        **validation,
     }
     metadata = {
         "pibb_settings": config.pibb().to_dict(),
@@ -468,7 +551,7 @@ def run_babble(
         "babble_config": config.to_dict(),
         "learning_curve": curve,
     }
-    save_model(model, out, metadata)
+    save_model(final_model, out, metadata)
     summary.update(
         {
             "backend": backend,

@@ -77,11 +77,22 @@ def babble(
         float | None, typer.Option(help="Convergence radius R_c in m (default 1 % of reach).")
     ] = None,
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the figures.")] = False,
+    model: Annotated[
+        str,
+        typer.Option(
+            help="Reach task model to write: amortised (trained through the task cost; "
+            "the babbled tasks validate it) | nearest | local_linear (fitted to the examples)."
+        ),
+    ] = "amortised",
+    train_steps: Annotated[
+        int | None,
+        typer.Option(help="Gradient steps of the amortised model (default 6000, about 45 s)."),
+    ] = None,
     as_json: Annotated[bool, _JSON] = False,
 ) -> None:
     """Babble GOALS reach tasks over ARM's reachable space; store them; fit an RTM."""
     from rtla.arms import arm_from_spec
-    from rtla.babbling import BabbleConfig, run_babble
+    from rtla.babbling import MODELS, BabbleConfig, run_babble
     from rtla.parallel import BACKENDS
 
     arm_model = arm_from_spec(arm)
@@ -89,6 +100,12 @@ def babble(
         raise ConfigurationError(f"--backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
     if goals < 1:
         raise ConfigurationError(f"--goals must be >= 1, got {goals}")
+    if model not in MODELS:
+        raise ConfigurationError(f"--model must be one of {', '.join(MODELS)}; got {model!r}")
+    if train_steps is not None and train_steps < 1:
+        raise ConfigurationError(f"--train-steps must be >= 1, got {train_steps}")
+    if model == "amortised" and arm_model.dim != 2:
+        raise ConfigurationError("--model amortised supports planar arms only; use --model nearest")
     config = BabbleConfig(
         arm=arm_model.spec,
         goals=goals,
@@ -118,6 +135,13 @@ def babble(
             advance(done - state["done"])
             state["done"] = done
 
+        def train_progress(step: int, steps: int, record: dict[str, float]) -> None:
+            info(
+                f"training the amortised model: step {step}/{steps}, validation "
+                f"{record['success']:.1%} within R_c, median "
+                f"{1000 * record['median_error_m']:.2f} mm"
+            )
+
         summary = run_babble(
             config,
             out,
@@ -126,6 +150,9 @@ def babble(
             address=ray_address,
             resume=resume,
             progress=progress,
+            model_kind=model,
+            train_steps=train_steps,
+            train_progress=train_progress,
         )
     if not no_plots and summary["learning_curve"]:
         from rtla.plots.babble import learning_curve_figure, save_figure
@@ -145,8 +172,13 @@ def babble(
         info(
             f"babbled {summary['n_tasks']} tasks ({summary['babble_success_rate']:.1%} reached "
             f"their goal) in {summary['wall_time_s']:.1f} s on {summary['workers']} "
-            f"{backend} worker(s); model: {summary['n_examples']} examples in {out}"
+            f"{backend} worker(s); {summary['n_examples']} examples; {model} model in {out}"
         )
+        if "model_success_on_babbled_goals" in summary:
+            info(
+                f"{model} model one-shot on the babbled goals: "
+                f"{summary['model_success_on_babbled_goals']:.1%} within R_c"
+            )
         if last:
             info(
                 f"one-shot on probe goals: {last['success_rate']:.1%} within R_c, "
