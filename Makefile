@@ -31,6 +31,7 @@ export MPLBACKEND := Agg
 
 DEMO_TARGETS := demo-reach
 DEMO_TARGETS += demo-pdff
+DEMO_TARGETS += demo-babble
 
 .PHONY: help venv install install-test demo $(DEMO_TARGETS) test lint format bench clean distclean
 
@@ -74,6 +75,15 @@ demo-reach: $(VENV)/.installed
 # Proximodistal freeing of joints: three arms and the decay control side by side.
 demo-pdff: $(VENV)/.installed
 	$(RTLA) pdff --compare --seed 0 --out $(DEMO_DIR)/pdff
+
+# Goal babbling on a 3-link arm, the default (amortised) reach task model judged on
+# held-out goals, and one predicted reach (about a minute).
+demo-babble: $(VENV)/.installed
+	rm -rf $(DEMO_DIR)/model
+	$(RTLA) babble --arm planar:0.5,0.3,0.2 --goals 1000 --seed 0 --out $(DEMO_DIR)/model
+	$(RTLA) evaluate $(DEMO_DIR)/model --n 1000 --seed 1 --out $(DEMO_DIR)/model/evaluation
+	$(RTLA) predict $(DEMO_DIR)/model --goal -0.3 0.5 --start 0.2 0 0 \
+		--out $(DEMO_DIR)/model/prediction
 
 # ---------------------------------------------------------------------- test, lint
 test: $(VENV)/.installed-test

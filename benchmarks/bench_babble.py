@@ -47,7 +47,13 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 import rtla  # noqa: E402
-from rtla.babbling import BabbleConfig, examples_from_store, fit_nearest, run_babble  # noqa: E402
+from rtla.babbling import (  # noqa: E402
+    BabbleConfig,
+    examples_from_store,
+    fit_model,
+    fit_nearest,
+    run_babble,
+)
 from rtla.evaluate import evaluate_model, heldout_goals  # noqa: E402
 from rtla.rtm import load_model, refine  # noqa: E402
 from rtla.store import BabbleStore  # noqa: E402
@@ -64,6 +70,12 @@ def _same_store(a: Path, b: Path) -> bool:
         return all(np.array_equal(np.asarray(ta[k]), np.asarray(tb[k])) for k in ta)
 
 
+#: This benchmark is about babbling and the nearest-neighbour baseline of its
+#: examples; the default model of ``rtla babble`` (amortised) is benchmarked in
+#: bench_rtm.py, and its training time is reported apart below.
+MODEL = "nearest"
+
+
 def babble_timing(goals: int, workdir: Path, ray: bool) -> dict:
     """(a) wall time of babbling with the local and Ray backends."""
     config = BabbleConfig(arm=ARM, goals=goals)
@@ -73,7 +85,7 @@ def babble_timing(goals: int, workdir: Path, ray: bool) -> dict:
     for _ in range(REPEATS):
         shutil.rmtree(local_dir, ignore_errors=True)
         started = time.perf_counter()
-        summary = run_babble(config, local_dir, backend="local", workers=2)
+        summary = run_babble(config, local_dir, backend="local", workers=2, model_kind=MODEL)
         times.append(time.perf_counter() - started)
     out["local_wall_s"] = min(times)
     out["local_wall_all_s"] = times
@@ -84,8 +96,11 @@ def babble_timing(goals: int, workdir: Path, ray: bool) -> dict:
     out["n_examples"] = summary["n_examples"]
     serial_dir = workdir / "serial"
     started = time.perf_counter()
-    run_babble(config, serial_dir, backend="serial")
+    run_babble(config, serial_dir, backend="serial", model_kind=MODEL)
     out["serial_wall_s"] = time.perf_counter() - started
+    started = time.perf_counter()  # the default model of rtla babble, trained apart
+    fit_model("amortised", rtla.arm_from_spec(ARM), config.reach(), {}, config)
+    out["amortised_training_s"] = time.perf_counter() - started
     out["local_equals_serial"] = _same_store(local_dir, serial_dir)
     if ray:
         from rtla.parallel import RayBackend
@@ -99,7 +114,7 @@ def babble_timing(goals: int, workdir: Path, ray: bool) -> dict:
             for _ in range(REPEATS):
                 shutil.rmtree(ray_dir, ignore_errors=True)
                 started = time.perf_counter()
-                run_babble(config, ray_dir, backend="ray", workers=2)  # joins the cluster
+                run_babble(config, ray_dir, backend="ray", workers=2, model_kind=MODEL)
                 times.append(time.perf_counter() - started)
             out["ray_wall_s"] = min(times)
             out["ray_wall_all_s"] = times
@@ -175,7 +190,9 @@ def strategies(goals: int, workdir: Path, n_eval: int) -> list:
     for strategy in ("random", "competence", "bootstrap"):
         out = workdir / f"strategy_{strategy}"
         started = time.perf_counter()
-        run_babble(BabbleConfig(arm=ARM, goals=goals, strategy=strategy), out, workers=2)
+        run_babble(
+            BabbleConfig(arm=ARM, goals=goals, strategy=strategy), out, workers=2, model_kind=MODEL
+        )
         wall = time.perf_counter() - started
         model = load_model(out)
         goals_eval, starts = heldout_goals(model, n_eval, seed=0)
@@ -198,7 +215,9 @@ def varying_starts(goals: int, workdir: Path, n_eval: int) -> list:
     rows = []
     vary_dir = workdir / "vary"
     started = time.perf_counter()
-    run_babble(BabbleConfig(arm=ARM, goals=goals, vary_start=True), vary_dir, workers=2)
+    run_babble(
+        BabbleConfig(arm=ARM, goals=goals, vary_start=True), vary_dir, workers=2, model_kind=MODEL
+    )
     wall = time.perf_counter() - started
     vary = load_model(vary_dir)
     goals_eval, starts = heldout_goals(vary, n_eval, seed=0)  # varying starts
@@ -228,7 +247,12 @@ def hindsight_ablation(goals: int, workdir: Path, n_eval: int) -> list:
     for extra in (0, 4, 16):
         out = workdir / ("local" if extra == 4 else f"hindsight{extra}")
         if extra != 4:
-            run_babble(BabbleConfig(arm=ARM, goals=goals, hindsight=extra), out, workers=2)
+            run_babble(
+                BabbleConfig(arm=ARM, goals=goals, hindsight=extra),
+                out,
+                workers=2,
+                model_kind=MODEL,
+            )
         model = load_model(out)
         goals_eval, starts = heldout_goals(model, n_eval, seed=0)
         task = model.task(goals_eval, starts, allow_unreachable=True)
@@ -286,6 +310,8 @@ def markdown(result: dict) -> str:
         f"| local backend, 2 workers: wall time (best of {len(a['local_wall_all_s'])}) "
         f"| {a['local_wall_s']:.2f} s | <= 30 s |",
         f"| serial backend: wall time | {a['serial_wall_s']:.2f} s | |",
+        f"| training the default (amortised) model after babbling, 1 process "
+        f"| {a['amortised_training_s']:.1f} s | |",
         f"| babbled tasks reaching their goal | {100 * a['babble_success_rate']:.1f} % | |",
         f"| median babbled distance | {1000 * a['babble_median_distance_m']:.2f} mm | |",
         f"| mean PI^BB updates per task | {a['mean_updates']:.1f} | |",
