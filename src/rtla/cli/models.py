@@ -171,8 +171,9 @@ def babble(
         last = summary["learning_curve"][-1] if summary["learning_curve"] else {}
         info(
             f"babbled {summary['n_tasks']} tasks ({summary['babble_success_rate']:.1%} reached "
-            f"their goal) in {summary['wall_time_s']:.1f} s on {summary['workers']} "
-            f"{backend} worker(s); {summary['n_examples']} examples; {model} model in {out}"
+            f"their goal; {summary['solve_time_s']:.1f} s of solving on {summary['workers']} "
+            f"{backend} worker(s)), {summary['n_examples']} examples; {model} model in {out} "
+            f"({summary['wall_time_s']:.1f} s in all)"
         )
         if "model_success_on_babbled_goals" in summary:
             info(
@@ -181,7 +182,8 @@ def babble(
             )
         if last:
             info(
-                f"one-shot on probe goals: {last['success_rate']:.1%} within R_c, "
+                f"nearest-neighbour model of the examples, one-shot on probe goals: "
+                f"{last['success_rate']:.1%} within R_c, "
                 f"median {1000 * last['median_distance_m']:.1f} mm"
             )
 
