@@ -322,3 +322,15 @@ def test_bad_mean_shape_and_mixed_settings():
         PIBB(np.zeros(3))
     with pytest.raises(ValueError, match="not both"):
         PIBB(np.zeros((2, 2)), settings=PIBBSettings(), rollouts=5)
+
+
+@pytest.mark.parametrize("shape", [(1, 3), (4, 1, 3), (2, 5, 1)])
+def test_the_callers_initial_mean_is_never_modified(shape):
+    mean = np.random.default_rng(11).normal(size=shape)
+    original = mean.copy()
+    optimiser = PIBB(mean, seed=0, rollouts=6)
+    for _ in range(3):
+        samples = optimiser.ask()
+        optimiser.tell((samples**2).sum(axis=(-1, -2)))
+    np.testing.assert_array_equal(mean, original)
+    assert not np.array_equal(optimiser.mean, original)

@@ -198,7 +198,9 @@ class PIBB:
             self._groups, self._size = 1, self.n_basis * self.n_joints
         else:
             self._groups, self._size = self.n_joints, self.n_basis
-        self._mean = np.ascontiguousarray(mean.transpose(0, 2, 1)).reshape(
+        # A copy always: the optimiser updates its mean in place, and a transpose of a
+        # (G, 1, N) mean is contiguous already, so ascontiguousarray would alias it.
+        self._mean = np.array(mean.transpose(0, 2, 1), order="C").reshape(
             self.n_tasks, self._groups, self._size
         )
         self._diagonal = self.settings.structure == "diagonal"
