@@ -77,6 +77,7 @@ def evaluate_model(
     starts: np.ndarray,
     *,
     refine_updates: int = 0,
+    refine_space: str = "posture",
     seed: int = 0,
     scratch: bool = True,
     pibb_settings: PIBBSettings | None = None,
@@ -110,9 +111,13 @@ def evaluate_model(
     gap: dict[str, float] = {}
     if refine_updates > 0:
         started = time.perf_counter()
-        refined = refine(thetas, task, refine_updates, seed=seed)
+        refined = refine(thetas, task, refine_updates, seed=seed, space=refine_space)
         result["refined"] = _metrics(refined.final_distance, refined.cost, task.radius)
         result["refined"]["updates"] = int(refine_updates)
+        result["refined"]["space"] = refine_space
+        result["refined"]["within_0.1pct_reach"] = float(
+            np.mean(refined.final_distance < 1e-3 * model.arm.reach)
+        )
         result["refined"]["time_per_goal_s"] = (time.perf_counter() - started) / len(goals)
         result["distance_refined"] = refined.final_distance
     if scratch:

@@ -200,6 +200,12 @@ def evaluate(
     refine_updates: Annotated[
         int, typer.Option("--refine", help="PI^BB updates from each prediction (0: one-shot).")
     ] = 0,
+    refine_space: Annotated[
+        str,
+        typer.Option(
+            help="Refine by PI^BB over the final joint angles (posture, default) or theta."
+        ),
+    ] = "posture",
     seed: Annotated[int, typer.Option(help="Seed of the held-out goals and PI^BB runs.")] = 0,
     no_scratch: Annotated[
         bool, typer.Option("--no-scratch", help="Skip solving every goal from scratch.")
@@ -217,6 +223,8 @@ def evaluate(
     model = _load(model_dir, arm)
     if refine_updates < 0:
         raise ConfigurationError(f"--refine must be >= 0, got {refine_updates}")
+    if refine_space not in ("posture", "theta"):
+        raise ConfigurationError(f"--refine-space must be posture or theta, got {refine_space!r}")
     if goals is not None:
         goal_values, starts = read_goals_csv(goals, model.arm.dim, model.n_joints)
         model.task(goal_values, starts)  # validates reachability
@@ -234,6 +242,7 @@ def evaluate(
             goal_values,
             starts,
             refine_updates=refine_updates,
+            refine_space=refine_space,
             seed=seed,
             scratch=not no_scratch,
         )
@@ -324,6 +333,12 @@ def predict(
     refine_updates: Annotated[
         int, typer.Option("--refine", help="PI^BB updates from each prediction (0: one-shot).")
     ] = 0,
+    refine_space: Annotated[
+        str,
+        typer.Option(
+            help="Refine by PI^BB over the final joint angles (posture, default) or theta."
+        ),
+    ] = "posture",
     seed: Annotated[int, typer.Option(help="Seed of the refinement.")] = 0,
     arm: Annotated[str | None, typer.Option(help="Check that the model is for this arm.")] = None,
     allow_unreachable: Annotated[
@@ -341,6 +356,8 @@ def predict(
     model = _load(model_dir, arm)
     if refine_updates < 0:
         raise ConfigurationError(f"--refine must be >= 0, got {refine_updates}")
+    if refine_space not in ("posture", "theta"):
+        raise ConfigurationError(f"--refine-space must be posture or theta, got {refine_space!r}")
     if (goal is None) == (goals is None):
         raise ConfigurationError("give either --goal X Y [--start Q..] or --goals FILE.csv")
     if goals is not None:
@@ -372,7 +389,7 @@ def predict(
     thetas = model.predict(goal_values, starts)
     query_s = time.perf_counter() - started
     if refine_updates > 0:
-        refined = refine(thetas, task, refine_updates, seed=seed)
+        refined = refine(thetas, task, refine_updates, seed=seed, space=refine_space)
         thetas = refined.theta
     outcome = task.evaluate(thetas)
     predictions = []

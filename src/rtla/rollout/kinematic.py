@@ -91,6 +91,17 @@ class ClosedFormRollout:
         applied = self.basis.matrix[1:]
         return self.basis.step * (applied.T @ applied)
 
+    @cached_property
+    def minimum_effort_profile(self) -> np.ndarray:
+        """``v`` of shape ``(B,)``: ``theta_n = d_n v`` moves joint n by ``d_n`` with the least
+        acceleration cost, ``v = G^{-1} h / (h^T G^{-1} h)`` with ``G`` the :attr:`gram`."""
+        solved = np.linalg.lstsq(self.gram, self.final_vector, rcond=None)[0]
+        return solved / (self.final_vector @ solved)
+
+    def thetas_for_moves(self, moves: np.ndarray) -> np.ndarray:
+        """Minimum-effort thetas ``(..., B, N)`` that move the joints by ``moves`` ``(..., N)``."""
+        return np.asarray(moves, dtype=float)[..., None, :] * self.minimum_effort_profile[:, None]
+
     def final_configuration(self, thetas: np.ndarray, start: np.ndarray) -> np.ndarray:
         """``q(T) = q_0 + theta^T h``, shape ``(..., N)``."""
         return np.asarray(start, dtype=float) + self.final_vector @ np.asarray(thetas, float)
