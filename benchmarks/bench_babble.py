@@ -168,7 +168,9 @@ def learning_curve(model_dir: Path, sizes: list[int], n_eval: int, refines: list
             row.update(result["one_shot"])
             task = model.task(goals, starts, allow_unreachable=True)
             for updates in refines:
-                refined = refine(model, task, updates, seed=0)
+                refined = refine(
+                    model, task, updates, seed=0, space="theta"
+                )  # as published in docs
                 row[f"refined{updates}_success_rate"] = float(np.mean(refined.success))
                 row[f"refined{updates}_median_distance_m"] = float(
                     np.median(refined.final_distance)

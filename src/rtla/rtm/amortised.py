@@ -193,9 +193,8 @@ class _Closed:
         self.lengths = np.asarray(arm.link_lengths, dtype=float)
         h = rollout.final_vector
         gram = rollout.gram
-        solved = np.linalg.solve(gram, h)
-        self.profile = solved / (h @ solved)  # v: minimum-effort theta column per unit move
-        self.effort = 1.0 / float(h @ solved)  # v^T gram v
+        self.profile = rollout.minimum_effort_profile  # v: theta column per unit move
+        self.effort = float(self.profile @ gram @ self.profile)  # v^T gram v = 1 / h^T G^-1 h
         self.h = h
         self.gram = gram
         self.joint_weights = joint_weights(self.n)

@@ -87,10 +87,8 @@ class NearestNeighbourRTM(ReachTaskModel):
         self.start_weight = positive(start_weight, "start_weight", allow_zero=True)
         self.start_correction = bool(start_correction)
         rollout = ClosedFormRollout(self.settings.basis())
-        h = rollout.final_vector
-        solved = np.linalg.solve(rollout.gram, h)
-        self._direction = solved / float(h @ solved)  # u with u^T h = 1
-        self._h = h
+        self._direction = rollout.minimum_effort_profile  # u with u^T h = 1
+        self._h = rollout.final_vector
         self.points = np.empty((0, arm.dim))
         self.starts = np.empty((0, arm.n_joints))
         self.thetas = np.empty((0, *self.theta_shape))
