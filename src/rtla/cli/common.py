@@ -15,9 +15,10 @@ import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
+import typer
 from rich.console import Console
 from rich.progress import (
     BarColumn,
@@ -31,6 +32,13 @@ from rich.progress import (
 from rtla.errors import ConfigurationError
 
 stderr_console = Console(stderr=True)
+
+#: ``--json``: one JSON object on stdout, nothing else (progress and messages on stderr).
+JsonFlag = Annotated[
+    bool, typer.Option("--json", help="Print one JSON object on stdout (progress on stderr).")
+]
+#: ``--no-plots``: skip the figures of ``--out``.
+NoPlotsFlag = Annotated[bool, typer.Option("--no-plots", help="Skip the figures.")]
 
 
 def to_jsonable(value: Any) -> Any:

@@ -12,6 +12,7 @@ import typer
 
 from rtla.cli.app import app
 from rtla.cli.common import (
+    JsonFlag,
     info,
     parse_floats,
     print_json,
@@ -21,8 +22,6 @@ from rtla.cli.common import (
     write_csv,
 )
 from rtla.errors import ConfigurationError
-
-_JSON = typer.Option("--json", help="Print one JSON object on stdout (progress on stderr).")
 
 
 def _load(model_dir: Path, arm: str | None):
@@ -88,7 +87,7 @@ def babble(
         int | None,
         typer.Option(help="Gradient steps of the amortised model (default 6000, about 45 s)."),
     ] = None,
-    as_json: Annotated[bool, _JSON] = False,
+    as_json: JsonFlag = False,
 ) -> None:
     """Babble GOALS reach tasks over ARM's reachable space; store them; fit an RTM."""
     from rtla.arms import arm_from_spec
@@ -215,7 +214,7 @@ def evaluate(
         Path | None, typer.Option(help="Directory for figures and per-goal CSV.")
     ] = None,
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the error map.")] = False,
-    as_json: Annotated[bool, _JSON] = False,
+    as_json: JsonFlag = False,
 ) -> None:
     """Judge a model on held-out goals: success within R_c, errors, cost gap, query time."""
     from rtla.evaluate import evaluate_model, heldout_goals, training_summary
@@ -347,7 +346,7 @@ def predict(
     out: Annotated[
         Path | None, typer.Option(help="Directory for one trajectory CSV per goal.")
     ] = None,
-    as_json: Annotated[bool, _JSON] = False,
+    as_json: JsonFlag = False,
 ) -> None:
     """Predict the reach of each goal with a trained model (optionally refined)."""
     from rtla.cli.reach import trajectory_table

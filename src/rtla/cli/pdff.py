@@ -11,7 +11,15 @@ import numpy as np
 import typer
 
 from rtla.cli.app import app
-from rtla.cli.common import info, print_json, progress_bar, to_jsonable, write_csv
+from rtla.cli.common import (
+    JsonFlag,
+    NoPlotsFlag,
+    info,
+    print_json,
+    progress_bar,
+    to_jsonable,
+    write_csv,
+)
 from rtla.errors import ConfigurationError
 from rtla.pdff import PDFFConfig, PDFFResult, compare_settings, run_pdff
 
@@ -169,12 +177,8 @@ def pdff(
     out: Annotated[
         Path | None, typer.Option(help="Directory for result.json, curves CSV and figures.")
     ] = None,
-    as_json: Annotated[
-        bool, typer.Option("--json", help="Print one JSON object on stdout.")
-    ] = False,
-    no_plots: Annotated[
-        bool, typer.Option("--no-plots", help="With --out, skip the figures.")
-    ] = False,
+    as_json: JsonFlag = False,
+    no_plots: NoPlotsFlag = False,
 ) -> None:
     """Reproduce proximodistal freeing of joints: PI^BB from scratch on a goal grid."""
     started = time.perf_counter()

@@ -12,7 +12,15 @@ import typer
 
 from rtla.arms import arm_from_spec
 from rtla.cli.app import app
-from rtla.cli.common import info, parse_floats, print_json, progress_bar, write_csv
+from rtla.cli.common import (
+    JsonFlag,
+    NoPlotsFlag,
+    info,
+    parse_floats,
+    print_json,
+    progress_bar,
+    write_csv,
+)
 from rtla.errors import ConfigurationError
 from rtla.pibb import PIBBSettings
 from rtla.solve import SolveResult, solve
@@ -91,12 +99,8 @@ def reach(
     out: Annotated[
         Path | None, typer.Option(help="Directory for result, trajectory CSV and figures.")
     ] = None,
-    as_json: Annotated[
-        bool, typer.Option("--json", help="Print one JSON object on stdout.")
-    ] = False,
-    no_plots: Annotated[
-        bool, typer.Option("--no-plots", help="With --out, skip the figures.")
-    ] = False,
+    as_json: JsonFlag = False,
+    no_plots: NoPlotsFlag = False,
 ) -> None:
     """Learn a reach of ARM from START (at rest) to GOAL with PI^BB, from scratch."""
     started = time.perf_counter()
