@@ -23,6 +23,27 @@ from rtla.cli.common import (
 )
 from rtla.errors import ConfigurationError
 
+#: ``--refine U``: PI^BB updates from each prediction.
+RefineUpdates = Annotated[
+    int, typer.Option("--refine", help="PI^BB updates from each prediction (0: one-shot).")
+]
+#: ``--refine-space``: where the refinement searches (see rtla.rtm.refine).
+RefineSpace = Annotated[
+    str,
+    typer.Option(help="Refine by PI^BB over the final joint angles (posture, default) or theta."),
+]
+
+
+def _check_refine(updates: int, space: str) -> None:
+    from rtla.rtm.refine import REFINE_SPACES
+
+    if updates < 0:
+        raise ConfigurationError(f"--refine must be >= 0, got {updates}")
+    if space not in REFINE_SPACES:
+        raise ConfigurationError(
+            f"--refine-space must be one of {', '.join(REFINE_SPACES)}, got {space!r}"
+        )
+
 
 def _load(model_dir: Path, arm: str | None):
     from rtla.rtm import load_model
@@ -196,15 +217,8 @@ def evaluate(
     n: Annotated[
         int, typer.Option("--n", help="Held-out goals uniform over the reachable set.")
     ] = 1000,
-    refine_updates: Annotated[
-        int, typer.Option("--refine", help="PI^BB updates from each prediction (0: one-shot).")
-    ] = 0,
-    refine_space: Annotated[
-        str,
-        typer.Option(
-            help="Refine by PI^BB over the final joint angles (posture, default) or theta."
-        ),
-    ] = "posture",
+    refine_updates: RefineUpdates = 0,
+    refine_space: RefineSpace = "posture",
     seed: Annotated[int, typer.Option(help="Seed of the held-out goals and PI^BB runs.")] = 0,
     no_scratch: Annotated[
         bool, typer.Option("--no-scratch", help="Skip solving every goal from scratch.")
@@ -220,10 +234,7 @@ def evaluate(
     from rtla.evaluate import evaluate_model, heldout_goals, training_summary
 
     model = _load(model_dir, arm)
-    if refine_updates < 0:
-        raise ConfigurationError(f"--refine must be >= 0, got {refine_updates}")
-    if refine_space not in ("posture", "theta"):
-        raise ConfigurationError(f"--refine-space must be posture or theta, got {refine_space!r}")
+    _check_refine(refine_updates, refine_space)
     if goals is not None:
         goal_values, starts = read_goals_csv(goals, model.arm.dim, model.n_joints)
         model.task(goal_values, starts)  # validates reachability
@@ -329,15 +340,8 @@ def predict(
     goals: Annotated[
         Path | None, typer.Option("--goals", help="Goals CSV (x,y[,z][,q1..qN]).")
     ] = None,
-    refine_updates: Annotated[
-        int, typer.Option("--refine", help="PI^BB updates from each prediction (0: one-shot).")
-    ] = 0,
-    refine_space: Annotated[
-        str,
-        typer.Option(
-            help="Refine by PI^BB over the final joint angles (posture, default) or theta."
-        ),
-    ] = "posture",
+    refine_updates: RefineUpdates = 0,
+    refine_space: RefineSpace = "posture",
     seed: Annotated[int, typer.Option(help="Seed of the refinement.")] = 0,
     arm: Annotated[str | None, typer.Option(help="Check that the model is for this arm.")] = None,
     allow_unreachable: Annotated[
@@ -353,10 +357,7 @@ def predict(
     from rtla.rtm import refine
 
     model = _load(model_dir, arm)
-    if refine_updates < 0:
-        raise ConfigurationError(f"--refine must be >= 0, got {refine_updates}")
-    if refine_space not in ("posture", "theta"):
-        raise ConfigurationError(f"--refine-space must be posture or theta, got {refine_space!r}")
+    _check_refine(refine_updates, refine_space)
     if (goal is None) == (goals is None):
         raise ConfigurationError("give either --goal X Y [--start Q..] or --goals FILE.csv")
     if goals is not None:
