@@ -52,6 +52,7 @@ from rtla.cost import joint_weights
 from rtla.errors import ConfigurationError
 from rtla.rollout.kinematic import ClosedFormRollout
 from rtla.rtm.base import ReachTaskModel, register_model
+from rtla.sampling import sample_annulus
 from rtla.task import ReachSettings, ReachTask
 
 START_MODES = ("fixed", "varying")
@@ -170,10 +171,7 @@ class AmortisedSettings:
 # ---------------------------------------------------------------------------- sampling
 def sample_goals(arm: PlanarArm, count: int, rng: np.random.Generator) -> np.ndarray:
     """Goals uniform over the area of the reachable annulus, shape ``(count, 2)``."""
-    inner, outer = arm.inner_radius, arm.reach
-    radius = np.sqrt(rng.uniform(inner**2, outer**2, count))
-    angle = rng.uniform(-np.pi, np.pi, count)
-    return np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=-1)
+    return sample_annulus(count, arm.inner_radius, arm.reach, rng)
 
 
 def sample_starts(n_joints: int, count: int, spread: float, rng: np.random.Generator) -> np.ndarray:
