@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 import os
+import subprocess
+import sys
 
 import numpy as np
 from hypothesis import HealthCheck, settings
@@ -114,3 +116,16 @@ def loop_cost(
 lengths_strategy = st.lists(
     st.floats(0.05, 2.0, allow_nan=False, allow_infinity=False), min_size=1, max_size=6
 )
+
+
+def run_rtla(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
+    """Run ``python -m rtla ARGS`` with the interpreter running the tests."""
+    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg")
+    return subprocess.run(
+        [sys.executable, "-m", "rtla", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+        check=False,
+    )

@@ -10,30 +10,16 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from conftest import run_rtla
+
 ARM = "planar:0.5,0.3,0.2"
 LENGTHS = np.array([0.5, 0.3, 0.2])
 GOAL = (0.4, 0.5)
-
-
-def run_rtla(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
-    """Run ``python -m rtla ARGS`` with the interpreter running the tests."""
-    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg")
-    return subprocess.run(
-        [sys.executable, "-m", "rtla", *args],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        env=env,
-        check=False,
-    )
 
 
 def planar_fk(q: np.ndarray, lengths: np.ndarray = LENGTHS) -> np.ndarray:

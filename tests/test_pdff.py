@@ -9,9 +9,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +17,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy.stats import spearmanr
 
+from conftest import run_rtla
 from rtla import arm_from_spec
 from rtla.cli import main
 from rtla.errors import ConfigurationError
@@ -42,18 +40,6 @@ def bump_curves(peaks, updates: int = 60, width: float = 4.0, heights=None) -> n
     u = np.arange(updates + 1)[:, None]
     heights = np.ones(len(peaks)) if heights is None else np.asarray(heights, float)
     return 0.05 + heights * np.exp(-0.5 * ((u - np.asarray(peaks)) / width) ** 2)
-
-
-def run_rtla(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg")
-    return subprocess.run(
-        [sys.executable, "-m", "rtla", *args],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        env=env,
-        check=False,
-    )
 
 
 # ------------------------------------------------------------------- statistics

@@ -21,7 +21,6 @@ import numpy as np
 
 from rtla._validate import integer, positive
 from rtla.arms.base import Arm
-from rtla.errors import ConfigurationError
 from rtla.pibb import PIBBSettings
 from rtla.rtm.base import register_model
 from rtla.rtm.nearest import NearestNeighbourRTM
@@ -87,25 +86,12 @@ class LocalLinearRTM(NearestNeighbourRTM):
         return {**super().config(), "ridge": self.ridge}
 
     @classmethod
-    def from_config(
-        cls,
-        config: dict[str, Any],
-        arrays: dict[str, np.ndarray],
-        arm: Arm,
-        settings: ReachSettings,
-    ) -> LocalLinearRTM:
-        model = cls(
-            arm,
-            settings,
-            k=int(config.get("k", 12)),
-            ridge=float(config.get("ridge", 1e-6)),
-            start_weight=float(config.get("start_weight", 0.0)),
-            start_correction=bool(config.get("start_correction", True)),
-        )
-        missing = sorted({"points", "starts", "thetas"} - set(arrays))
-        if missing:
-            raise ConfigurationError(f"local-linear model file lacks array(s) {missing}")
-        return model.fit(arrays["points"], arrays["starts"], arrays["thetas"])
+    def _options_from_config(cls, config: dict[str, Any]) -> dict[str, Any]:
+        return {
+            **super()._options_from_config(config),
+            "k": int(config.get("k", 12)),
+            "ridge": float(config.get("ridge", 1e-6)),
+        }
 
 
 def make_consistent(

@@ -180,14 +180,17 @@ class NearestNeighbourRTM(ReachTaskModel):
         arm: Arm,
         settings: ReachSettings,
     ) -> NearestNeighbourRTM:
-        model = cls(
-            arm,
-            settings,
-            k=int(config.get("k", 1)),
-            start_weight=float(config.get("start_weight", 0.0)),
-            start_correction=bool(config.get("start_correction", True)),
-        )
+        model = cls(arm, settings, **cls._options_from_config(config))
         missing = sorted({"points", "starts", "thetas"} - set(arrays))
         if missing:
-            raise ConfigurationError(f"nearest-neighbour model file lacks array(s) {missing}")
+            raise ConfigurationError(f"{cls.kind} model file lacks array(s) {missing}")
         return model.fit(arrays["points"], arrays["starts"], arrays["thetas"])
+
+    @classmethod
+    def _options_from_config(cls, config: dict[str, Any]) -> dict[str, Any]:
+        """Constructor options saved by :meth:`config` (subclasses add theirs)."""
+        return {
+            "k": int(config.get("k", 1)),
+            "start_weight": float(config.get("start_weight", 0.0)),
+            "start_correction": bool(config.get("start_correction", True)),
+        }
