@@ -492,8 +492,11 @@ def test_model_files_of_the_single_module_code_predict_as_it_did(name: str) -> N
     model = load_model(DATA / name)
     assert isinstance(model, AmortisedRTM)
     goals, starts = expected["goals"], expected["starts"]
-    np.testing.assert_array_equal(model.predict(goals), expected[f"{name}_default_start"])
-    np.testing.assert_array_equal(model.predict(goals, starts), expected[f"{name}_starts"])
+    # float32 inference: the same arithmetic, but BLAS kernels differ between CPUs in the
+    # last bits, so "as it did" is float32 rounding, not bit identity
+    same = {"rtol": 2e-5, "atol": 1e-5}
+    np.testing.assert_allclose(model.predict(goals), expected[f"{name}_default_start"], **same)
+    np.testing.assert_allclose(model.predict(goals, starts), expected[f"{name}_starts"], **same)
 
 
 def _silu(a: np.ndarray) -> np.ndarray:
