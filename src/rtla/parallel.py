@@ -11,7 +11,11 @@ they run.
     In this process, one after the other (no start-up cost; for tests and debugging).
 ``local`` (default)
     A :class:`concurrent.futures.ProcessPoolExecutor` with ``workers`` processes
-    (default: all cores), forked where the platform allows (else spawned).
+    (default: all cores), forked where the platform allows (else spawned). Each worker
+    runs :func:`rtla.processes.worker_initialiser` first: it dies with its parent (even
+    a SIGKILLed one, on Linux), leaves SIGINT to the parent and uses one BLAS thread.
+    Leaving the backend on an exception (Ctrl-C, SIGTERM, a failed write) stops the
+    workers at once instead of waiting for the items in flight.
 ``ray``
     Ray tasks: ``ray.init(address=...)`` joins a cluster, without an address a local
     one with ``num_cpus=workers`` is started (and shut down afterwards); one warm-up
@@ -31,6 +35,7 @@ from typing import Any
 
 from rtla._validate import integer
 from rtla.errors import ConfigurationError
+from rtla.processes import worker_initialiser
 
 BACKENDS = ("serial", "local", "ray")
 
@@ -85,7 +90,10 @@ class LocalBackend(SerialBackend):
     def _executor(self) -> ProcessPoolExecutor:
         if self._pool is None:
             self._pool = ProcessPoolExecutor(
-                max_workers=self.workers, mp_context=multiprocessing.get_context(_START_METHOD)
+                max_workers=self.workers,
+                mp_context=multiprocessing.get_context(_START_METHOD),
+                initializer=worker_initialiser,
+                initargs=(os.getpid(),),
             )
         return self._pool
 
@@ -118,9 +126,9 @@ class LocalBackend(SerialBackend):
             self._pool = None
 
     def __exit__(self, *exception: object) -> None:
-        kind = exception[0] if exception else None
-        # Ctrl-C: do not wait for the items in flight (a dynamic chunk takes minutes).
-        if isinstance(kind, type) and issubclass(kind, KeyboardInterrupt):
+        # Ctrl-C, SIGTERM or an error: do not wait for the items in flight (a dynamic
+        # chunk takes minutes, and its result could not be kept).
+        if exception and exception[0] is not None:
             self.terminate()
         self.close()
 

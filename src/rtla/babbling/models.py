@@ -139,6 +139,7 @@ def fit_model(
     train_steps: int | None = None,
     progress: TrainProgress | None = None,
     rollout: Any = None,
+    checkpoint: Any = None,
 ) -> ReachTaskModel:
     """The reach task model ``kind`` (:func:`model_kinds`) for a babbling run.
 
@@ -147,6 +148,8 @@ def fit_model(
     In a dynamic babble (``rollout``: the simulator) a model that trains itself on the
     kinematic closed form is then wrapped in a :class:`rtla.rtm.ServoCorrectedRTM`
     whose correction of the servo lag is learnt from roll-outs of that simulator.
+    ``checkpoint`` (a file path) is given to a ``fit`` that takes one: the training
+    checkpoints itself there and continues from it when it exists.
     """
     from rtla.rtm import model_class
 
@@ -163,7 +166,10 @@ def fit_model(
     }
     if train_steps is not None:
         training["steps"] = train_steps
-    model = cls(arm, settings, **training).fit(seed=config.seed, progress=progress)
+    options: dict[str, Any] = {"seed": config.seed, "progress": progress}
+    if checkpoint is not None and "checkpoint" in inspect.signature(cls.fit).parameters:
+        options["checkpoint"] = checkpoint
+    model = cls(arm, settings, **training).fit(**options)
     if rollout is None:
         return model
     from rtla.rtm.servo import ServoCorrectedRTM

@@ -56,6 +56,14 @@ def rounds(config: BabbleConfig, adaptive: bool) -> Iterator[range]:
         yield range(first, min(first + size, config.n_chunks))
 
 
+def useful_workers(config: BabbleConfig, strategy: GoalStrategy, store: BabbleStore) -> int:
+    """The most chunks the store lacks in any one round (at least 1): more workers than
+    that would have nothing to do."""
+    done = store.completed_chunks()
+    missing = (sum(c not in done for c in chunks) for chunks in rounds(config, strategy.adaptive))
+    return max([1, *missing])
+
+
 def babble_chunks(
     config: BabbleConfig,
     strategy: GoalStrategy,

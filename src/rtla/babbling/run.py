@@ -27,16 +27,20 @@ from rtla.babbling.models import (
     fit_model,
     model_kinds,
 )
-from rtla.babbling.plan import BabbleProgress, babble_chunks
+from rtla.babbling.plan import BabbleProgress, babble_chunks, useful_workers
 from rtla.babbling.simulator import DEFAULT_SIMULATOR
 from rtla.babbling.solver import warm_solver
 from rtla.babbling.strategies import make_strategy
 from rtla.errors import ConfigurationError
-from rtla.parallel import make_backend
-from rtla.store import STORE_NAME, BabbleStore, SolvedTasks
+from rtla.parallel import default_workers, make_backend
+from rtla.store import STORE_NAME, BabbleStore, SolvedTasks, StoreLock, store_started
 
 if TYPE_CHECKING:
     from rtla.rtm.base import ReachTaskModel
+
+#: The training checkpoint of a model that trains itself, in the run's folder (while
+#: it trains, and after an interruption).
+CHECKPOINT_NAME = "training_checkpoint.npz"
 
 
 def run_description(config: BabbleConfig, arm: Arm) -> dict[str, Any]:
@@ -53,7 +57,7 @@ def open_store(config: BabbleConfig, path: Path, resume: bool) -> BabbleStore:
     """A new store at ``path``, or with ``resume`` the existing one if it was started with
     the same options (ConfigurationError naming those that differ)."""
     run = run_description(config, arm_from_spec(config.arm))
-    if not (resume and path.exists()):
+    if not (resume and store_started(path)):  # a run killed before it began starts anew
         return BabbleStore.create(path, run)
     store = BabbleStore.open(path)
     stored = {"simulator": DEFAULT_SIMULATOR, **store.run}  # stores before the simulator
@@ -148,9 +152,14 @@ def run_babble(
     """Run (or resume) a babbling run into ``out`` and write the reach task model.
 
     ``out`` receives ``babble.sqlite`` (the store) and ``model.npz`` / ``model.json``.
-    Returns a JSON-able summary. With ``config.simulator == "mujoco"`` every roll-out
-    (the tasks, the hindsight, the learning curve and the validation) runs in MuJoCo,
-    one simulator per worker process.
+    Returns a JSON-able summary. The run holds the store's lock
+    (:class:`rtla.store.StoreLock`) until its model is saved: a second run on ``out``
+    is refused. Only as many workers start as there are chunks to solve at once; a
+    model that trains itself checkpoints its training into ``out``
+    (:data:`CHECKPOINT_NAME`, removed once the model is saved), so a resumed run
+    continues the training where it stopped. With ``config.simulator == "mujoco"``
+    every roll-out (the tasks, the hindsight, the learning curve and the validation)
+    runs in MuJoCo, one simulator per worker process.
 
     Parameters
     ----------
@@ -175,28 +184,33 @@ def run_babble(
     arm = arm_from_spec(config.arm)
     rollout = config.rollout()  # this process's simulator; fails early without MuJoCo
     strategy = make_strategy(config, arm)
-    with open_store(config, out / STORE_NAME, resume) as store:
-        resumed_tasks = store.n_tasks()
-        with make_backend(backend, workers, address, warm_up=warm_solver) as executor:
-            babble_chunks(config, strategy, store, executor, progress)
-            worker_count = executor.workers
-        curve = record_learning_curve(config, store)
-        tasks = store.solved_tasks()
-        examples = BabbledExamples.from_store(store)
-        solve_time = sum(store.chunk_times().values())
-    model = fit_model(
-        model_kind,
-        arm,
-        config.reach(),
-        examples,
-        config,
-        train_steps=train_steps,
-        progress=train_progress,
-        rollout=rollout,
-    )
-    summary = babble_summary(config, tasks, examples, model.kind, resumed_tasks)
-    summary.update(babbled_validation(model, tasks, rollout))
-    save_run_model(model, out, config, summary, curve)
+    with StoreLock(out / STORE_NAME):  # one run at a time in ``out``, until its model is saved
+        with open_store(config, out / STORE_NAME, resume) as store:
+            resumed_tasks = store.n_tasks()
+            useful = useful_workers(config, strategy, store)
+            workers = min(workers or default_workers(), useful)
+            with make_backend(backend, workers, address, warm_up=warm_solver) as executor:
+                babble_chunks(config, strategy, store, executor, progress)
+                worker_count = executor.workers
+            curve = record_learning_curve(config, store)
+            tasks = store.solved_tasks()
+            examples = BabbledExamples.from_store(store)
+            solve_time = sum(store.chunk_times().values())
+        model = fit_model(
+            model_kind,
+            arm,
+            config.reach(),
+            examples,
+            config,
+            train_steps=train_steps,
+            progress=train_progress,
+            rollout=rollout,
+            checkpoint=out / CHECKPOINT_NAME,
+        )
+        summary = babble_summary(config, tasks, examples, model.kind, resumed_tasks)
+        summary.update(babbled_validation(model, tasks, rollout))
+        save_run_model(model, out, config, summary, curve)
+        (out / CHECKPOINT_NAME).unlink(missing_ok=True)  # the model is saved: not needed
     return {
         **summary,
         "backend": backend,

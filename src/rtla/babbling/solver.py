@@ -21,6 +21,7 @@ from rtla.arms import arm_from_spec
 from rtla.babbling.config import chunk_seeds
 from rtla.babbling.simulator import DEFAULT_SIMULATOR, simulator_rollout
 from rtla.pibb import PIBBSettings
+from rtla.processes import single_blas_thread
 from rtla.solve import solve
 from rtla.store.records import HindsightRollouts, SolvedChunk, SolvedTasks
 from rtla.task import ReachSettings, ReachTask
@@ -65,7 +66,16 @@ class ChunkPlan:
 
 
 def solve_chunk(plan: ChunkPlan) -> SolvedChunk:
-    """Solve the tasks of ``plan`` and draw its hindsight roll-outs (runs in a worker)."""
+    """Solve the tasks of ``plan`` and draw its hindsight roll-outs (runs in a worker).
+
+    With one BLAS thread (:func:`rtla.processes.single_blas_thread`): the same plan gives
+    the same bits in this process, a local worker or a Ray task.
+    """
+    with single_blas_thread():
+        return _solve_chunk(plan)
+
+
+def _solve_chunk(plan: ChunkPlan) -> SolvedChunk:
     started = time.perf_counter()
     arm = arm_from_spec(plan.arm)
     settings = dataclasses.replace(plan.reach, allow_unreachable=True)

@@ -15,6 +15,7 @@ from rtla.cli import predict as _predict  # noqa: F401  (registers the sub-comma
 from rtla.cli import reach as _reach  # noqa: F401  (registers the sub-command)
 from rtla.cli.app import app
 from rtla.cli.common import stderr_console
+from rtla.cli.signals import RunInterrupted, handle_signals, received, signal_of
 from rtla.errors import ConfigurationError
 
 __all__ = ["app", "main"]
@@ -24,13 +25,29 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``rtla`` console script; returns the exit code.
 
     Bad input (:class:`~rtla.errors.ConfigurationError` or a command-line usage
-    error) prints one line on stderr and returns 2, never a traceback.
+    error) prints one line on stderr and returns 2, never a traceback. Ctrl-C or
+    SIGTERM prints one line (what was kept and how to continue, where the command
+    keeps work) and returns 130 or 143 (:mod:`rtla.cli.signals`).
     """
     argv = join_multi_value_options(sys.argv[1:] if argv is None else list(argv))
     if not argv:
         argv = ["--help"]
     try:
+        with handle_signals():
+            code = _run(argv)
+    except KeyboardInterrupt as interrupt:  # between the handlers and the command
+        _error_line("interrupted")
+        return 128 + signal_of(interrupt)
+    return code
+
+
+def _run(argv: list[str]) -> int:
+    """Run the command line ``argv``; every expected failure becomes a line and a code."""
+    try:
         code = app(args=argv, standalone_mode=False, prog_name="rtla")
+    except RunInterrupted as interrupt:
+        _error_line(str(interrupt))
+        return interrupt.exit_code
     except ConfigurationError as error:
         _error_line(str(error))
         return 2
@@ -38,9 +55,9 @@ def main(argv: list[str] | None = None) -> int:
         where = f": {error.filename}" if error.filename else ""
         _error_line(f"{error.strerror or error}{where}")
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as interrupt:
         _error_line("interrupted")
-        return 130
+        return 128 + signal_of(interrupt)
     except Exception as error:
         # Usage errors of the command-line parser carry exit_code and format_message.
         exit_code = getattr(error, "exit_code", None)
@@ -50,8 +67,11 @@ def main(argv: list[str] | None = None) -> int:
             return exit_code
         if type(error).__name__ == "Abort":
             _error_line("interrupted")
-            return 130
+            return 128 + (received() or 2)
         raise
+    if received() is not None:  # the framework turned the interruption into exit 130
+        _error_line("interrupted")
+        return 128 + int(received() or 2)
     return code if isinstance(code, int) else 0
 
 

@@ -12,6 +12,7 @@ from rtla.babbling.models import DEFAULT_MODEL
 from rtla.babbling.simulator import SIMULATOR_HELP, SIMULATORS
 from rtla.babbling.strategies import strategy_names
 from rtla.cli.app import app
+from rtla.cli.babble_interrupt import kept_on_failure
 from rtla.cli.common import (
     ArmSpec,
     JsonFlag,
@@ -22,7 +23,7 @@ from rtla.cli.common import (
 from rtla.errors import ConfigurationError
 from rtla.parallel import BACKENDS
 from rtla.pibb import PIBBSettings
-from rtla.store import STORE_NAME
+from rtla.store import STORE_NAME, StoreLock, store_started
 from rtla.task import ReachSettings
 
 #: Defaults of ``rtla babble``, read from the settings dataclasses they fill.
@@ -147,12 +148,14 @@ def babble(
             "stop_on_success": stop_on_success,
         },
     )
-    if not resume and (out / STORE_NAME).exists():
+    if (out / STORE_NAME).exists():
+        StoreLock(out / STORE_NAME).acquire().release()  # refused if a run is using it
+    if not resume and store_started(out / STORE_NAME):
         raise ConfigurationError(
             f"{out} already holds a babbling run; add --resume to continue it "
             "or choose another --out"
         )
-    with progress_bar("babbling tasks", goals) as advance:
+    with progress_bar("babbling tasks", goals) as advance, kept_on_failure(out, goals):
         state = {"done": 0}
 
         def progress(done: int, total: int) -> None:

@@ -115,10 +115,11 @@ def evaluate(
 
         training = None
         store = model_dir / "babble.sqlite"
-        if store.exists():
-            from rtla.store import BabbleStore
+        from rtla.store import BabbleStore, store_started
 
-            with BabbleStore.open(store) as opened:
+        if store_started(store):  # an empty file (a run killed at its start) has no tasks
+
+            with BabbleStore.open(store, read_only=True) as opened:  # never changes it
                 training = opened.tasks()["goal"]
         figure = error_map_figure(
             model.arm,

@@ -34,6 +34,7 @@ same data under the column names above, for readers that want arrays by name.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import sqlite3
@@ -45,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from rtla.errors import ConfigurationError
+from rtla.store.access import connect, has_run, remove_store_files, store_started, write_error
 from rtla.store.records import HindsightRollouts, SolvedChunk, SolvedTasks
 
 STORE_FORMAT_VERSION = 1
@@ -87,17 +89,21 @@ class BabbleStore:
     Parameters
     ----------
     path
-        The database file (created if missing).
+        The database file (created if missing, unless ``read_only``).
+    read_only
+        Open with a ``mode=ro`` URI: never creates or writes the file, works in a
+        folder without write access (:func:`rtla.store.access.connect`).
 
-    Use :meth:`create` for a new run and :meth:`open` to read or resume one.
+    Use :meth:`create` for a new run and :meth:`open` to read or resume one. One
+    process writes a store at a time: a run holds :class:`rtla.store.StoreLock`.
     """
 
-    def __init__(self, path: str | os.PathLike[str]) -> None:
+    def __init__(self, path: str | os.PathLike[str], read_only: bool = False) -> None:
         self.path = Path(path)
-        self._connection = sqlite3.connect(self.path, isolation_level=None, timeout=30.0)
-        self._connection.execute("PRAGMA journal_mode=WAL")
-        self._connection.execute("PRAGMA synchronous=NORMAL")
-        self._connection.executescript(_SCHEMA)
+        self.read_only = read_only
+        self._connection = connect(self.path, read_only)
+        if not read_only:
+            self._connection.executescript(_SCHEMA)
 
     # ------------------------------------------------------------ lifecycle
     @classmethod
@@ -106,30 +112,38 @@ class BabbleStore:
         ``n_joints``, ``dim`` and ``n_basis``). Fails if ``path`` has data."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        store = cls(path)
-        if store.get_meta("run") is not None:
-            store.close()
+        if store_started(path):
             raise ConfigurationError(
                 f"{path} already holds a babbling run; use --resume to continue it "
                 "or choose another --out"
             )
         for key in ("n_joints", "dim", "n_basis"):
             if key not in run:
-                store.close()
                 raise ValueError(f"run description lacks {key!r}")
-        with store._transaction():
-            store._set_meta("format_version", STORE_FORMAT_VERSION)
-            store._set_meta("run", run)
-        return store
+        # Built under another name and renamed: a run killed at any moment leaves either
+        # no store or one with its run description (a trace of an older kill is replaced).
+        building = path.with_name(path.name + ".creating")
+        remove_store_files(building)
+        store = cls(building)
+        try:
+            with store._transaction():
+                store._set_meta("format_version", STORE_FORMAT_VERSION)
+                store._set_meta("run", run)
+        finally:
+            store.close()
+        remove_store_files(path)
+        os.replace(building, path)
+        return cls(path)
 
     @classmethod
-    def open(cls, path: str | os.PathLike[str]) -> BabbleStore:
-        """An existing store (to read, or to resume its run)."""
+    def open(cls, path: str | os.PathLike[str], read_only: bool = False) -> BabbleStore:
+        """An existing store (to read, or to resume its run; ``read_only``: to read
+        without write access, never changing the file)."""
         path = Path(path)
         if not path.is_file():
             raise ConfigurationError(f"no babbling store at {path}")
-        store = cls(path)
-        if store.get_meta("run") is None:
+        store = cls(path, read_only=read_only)
+        if not has_run(store._connection):
             store.close()
             raise ConfigurationError(f"{path} is not a babbling store (no run description)")
         version = store.get_meta("format_version")
@@ -155,8 +169,17 @@ class BabbleStore:
             def __enter__(self) -> None:
                 store._connection.execute("BEGIN IMMEDIATE")
 
-            def __exit__(self, kind: object, *rest: object) -> None:
-                store._connection.execute("COMMIT" if kind is None else "ROLLBACK")
+            def __exit__(self, kind: object, error: object, *rest: object) -> None:
+                if kind is None:
+                    try:
+                        store._connection.execute("COMMIT")
+                        return
+                    except sqlite3.Error as failed:
+                        error = failed
+                with contextlib.suppress(sqlite3.Error):
+                    store._connection.execute("ROLLBACK")
+                if isinstance(error, sqlite3.OperationalError):  # disk full, I/O error
+                    raise write_error(store.path, error) from None
 
         return _Transaction()
 

@@ -9,6 +9,7 @@ the cheapest. Training is :func:`rtla.rtm.amortised.training.train`.
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import numpy as np
@@ -253,6 +254,7 @@ class AmortisedRTM(ReachTaskModel):
         self,
         seed: int | np.random.Generator | None = 0,
         progress: TrainProgress | None = None,
+        checkpoint: str | os.PathLike[str] | None = None,
     ) -> AmortisedRTM:
         """Train by gradient descent through the closed-form cost; returns ``self``.
 
@@ -262,8 +264,11 @@ class AmortisedRTM(ReachTaskModel):
             Seed of initialisation and sampling.
         progress
             Called every ``eval_every`` steps with (step, steps, record).
+        checkpoint
+            A checkpoint file: written every 10 % of the steps, continued from when it
+            holds a checkpoint of this same training (:mod:`rtla.rtm.amortised.checkpoint`).
         """
-        train(self, seed, progress)
+        train(self, seed, progress, checkpoint)
         return self
 
 

@@ -13,13 +13,16 @@ one-cycle schedule (:func:`rtla.rtm.amortised.network.one_cycle_learning_rate`).
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from rtla.arms.base import Arm
+from rtla.rtm.amortised.checkpoint import TrainingCheckpoint
+from rtla.rtm.amortised.checkpoint import interval as checkpoint_interval
 from rtla.rtm.amortised.costs import posture_cost, theta_cost
 from rtla.rtm.amortised.network import MLP, Adam, one_cycle_learning_rate
 from rtla.rtm.amortised.settings import AmortisedSettings
@@ -210,6 +213,7 @@ def train(
     model: AmortisedRTM,
     seed: int | np.random.Generator | None = 0,
     progress: TrainProgress | None = None,
+    checkpoint: str | os.PathLike[str] | None = None,
 ) -> None:
     """Train ``model`` (a fresh network) by gradient descent through the closed-form cost.
 
@@ -223,9 +227,14 @@ def train(
         Seed (or generator) of initialisation and sampling.
     progress
         Called every ``eval_every`` steps with (step, steps, record).
+    checkpoint
+        A file for checkpoints (:mod:`rtla.rtm.amortised.checkpoint`): written every
+        10 % of the steps; a checkpoint of this same training found there is continued
+        from, with the same result as an uninterrupted training.
     """
     settings = model.training
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    saver = None if checkpoint is None else TrainingCheckpoint(checkpoint, _fingerprint(model, rng))
     started = time.perf_counter()
     sizes = [model.n_inputs, *[settings.hidden] * settings.layers, model.n_outputs]
     model.net = MLP.initialise(sizes, rng, output_scale=0.5)
@@ -237,8 +246,12 @@ def train(
     validation_starts = _starts(model, sampler, count, validation_rng)
     validation = Validation(model, validation_goals, validation_starts, progress, started)
     schedules = Schedules(settings, model.settings.reach_weight)
-    weight = schedules.initial_weight
-    for step in range(settings.steps):
+    first, spent = 0, 0.0
+    if saver is not None:  # continue an interrupted training of these same settings
+        first, spent = saver.restore(model.net, optimiser, rng, validation.history)
+    every = checkpoint_interval(settings.steps)
+    weight = schedules.reach_weight(first / settings.steps)
+    for step in range(first, settings.steps):
         fraction = step / settings.steps
         weight = schedules.reach_weight(fraction)
         goals = sampler.goals(settings.batch, rng)
@@ -254,10 +267,24 @@ def train(
         )
         if (step + 1) % settings.eval_every == 0 or step == 0:
             validation.record(step + 1, weight)
+        if saver is not None and (step + 1) % every == 0 and step + 1 < settings.steps:
+            elapsed = spent + time.perf_counter() - started
+            saver.save(step + 1, model.net, optimiser, rng, validation.history, elapsed)
     if count and validation.history["step"][-1] != settings.steps:
         validation.record(settings.steps, weight)
     model.history = validation.history
-    model.training_time_s = time.perf_counter() - started
+    model.training_time_s = spent + time.perf_counter() - started
+
+
+def _fingerprint(model: AmortisedRTM, rng: np.random.Generator) -> dict[str, Any]:
+    """What identifies a training: settings, arm, task settings, the generator's state."""
+    return {
+        "arm": model.arm.spec,
+        "training": model.training.to_dict(),
+        "reach": model.settings.to_dict(),
+        "fixed_start": np.asarray(model.fixed_start, dtype=float).tolist(),
+        "rng": rng.bit_generator.state,
+    }
 
 
 __all__ = ["GOAL_POOL", "TaskSampler", "TrainProgress", "train"]

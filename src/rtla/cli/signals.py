@@ -1,0 +1,82 @@
+"""Ctrl-C and SIGTERM in the ``rtla`` command: one line saying what was kept, exit 128+N.
+
+:func:`handle_signals` makes SIGINT and SIGTERM raise :class:`Interrupted` (a
+:class:`KeyboardInterrupt`, so every ``with`` block unwinds: workers are stopped,
+stores closed) and ignores a repeated signal while the command winds down. A command
+that keeps work across runs (``rtla babble``) turns the interruption into a
+:class:`RunInterrupted` whose message says what was kept and how to continue;
+:func:`rtla.cli.main` prints that line (or ``interrupted``) and returns ``128 + N``
+(130 for SIGINT, 143 for SIGTERM).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+from collections.abc import Iterator
+from types import FrameType
+
+#: The signals turned into :class:`Interrupted`.
+HANDLED = (signal.SIGINT, signal.SIGTERM)
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM arrived (``signum``)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+class RunInterrupted(Exception):
+    """A command was interrupted; ``message`` says what was kept, ``exit_code`` is 128+N."""
+
+    def __init__(self, message: str, signum: int = signal.SIGINT) -> None:
+        super().__init__(message)
+        self.signum = signum
+
+    @property
+    def exit_code(self) -> int:
+        """``128 + signal number``."""
+        return 128 + int(self.signum)
+
+
+#: The signal that interrupted the current command (None: none yet).
+_received: list[int] = []
+
+
+def received() -> int | None:
+    """The signal that interrupted the current command, if any."""
+    return _received[0] if _received else None
+
+
+def signal_of(interrupt: BaseException) -> int:
+    """The signal number of ``interrupt`` (SIGINT for a plain KeyboardInterrupt)."""
+    return int(getattr(interrupt, "signum", received() or signal.SIGINT))
+
+
+def _raise(signum: int, frame: FrameType | None) -> None:
+    if _received:  # winding down already: one interruption is enough
+        return
+    _received.append(signum)
+    raise Interrupted(signum)
+
+
+@contextlib.contextmanager
+def handle_signals() -> Iterator[None]:
+    """SIGINT and SIGTERM raise :class:`Interrupted` inside the block (main thread only;
+    elsewhere nothing changes). The former handlers are restored after it."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    _received.clear()
+    former = {signum: signal.signal(signum, _raise) for signum in HANDLED}
+    try:
+        yield
+    finally:
+        for signum, handler in former.items():
+            signal.signal(signum, handler)
+
+
+__all__ = ["Interrupted", "RunInterrupted", "handle_signals", "received", "signal_of"]
