@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 from rtla.babbling import BabbleConfig, run_babble
-from rtla.store import STORE_NAME, BabbleStore
+from rtla.store import STORE_NAME, BabbleStore, StoreLock
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 ENV = {**os.environ, "PYTHONPATH": str(SRC), "OMP_NUM_THREADS": "1"}
@@ -95,6 +95,8 @@ def _assert_no_survivor(pgid: int, within_s: float = 10.0) -> None:
     deadline = time.monotonic() + within_s
     while (left := _group_members(pgid)) and time.monotonic() < deadline:
         time.sleep(0.05)
+    for pid in left:  # leave no orphan behind the failing test either
+        os.kill(pid, signal.SIGKILL)
     assert not left, f"processes {left} survived their run"
 
 
@@ -142,10 +144,13 @@ def _untimed(value):
 
 
 def model_content(folder: Path) -> tuple[dict, dict]:
-    """A model folder's arrays (raw bytes) and its model.json without times."""
+    """A model folder's arrays (raw bytes) and its model.json without times (and without
+    ``resumed_tasks``, which says how the run went, not what it made)."""
     with np.load(folder / "model.npz", allow_pickle=False) as data:
         arrays = {name: (data[name].dtype.str, data[name].tobytes()) for name in data.files}
-    return arrays, _untimed(json.loads((folder / "model.json").read_text()))
+    document = _untimed(json.loads((folder / "model.json").read_text()))
+    document["training_data"].pop("resumed_tasks")
+    return arrays, document
 
 
 @pytest.fixture(scope="module")
@@ -197,11 +202,13 @@ def test_sigint_sigterm_sigkill_at_random_moments_then_resume_equals_an_uninterr
 
 def test_a_second_writer_is_refused_with_one_line_naming_the_first(tmp_path):
     out = tmp_path / "run"
-    first = _start([*BABBLE, "--out", str(out)])
+    longer = [*BABBLE[:4], "4000", *BABBLE[5:]]  # still running when the second ends
+    first = _start([*longer, "--out", str(out)])
     try:
         _wait_for_progress(first, out / STORE_NAME, 0)
         for extra in (["--resume"], []):
-            second = _rtla([*BABBLE, "--out", str(out), *extra], timeout=60)
+            second = _rtla([*longer, "--out", str(out), *extra], timeout=60)
+            assert first.poll() is None, "the first run ended too soon"
             assert second.returncode == 2, second.stderr
             lines = second.stderr.strip().splitlines()
             assert len(lines) == 1 and "Traceback" not in second.stderr
@@ -211,9 +218,8 @@ def test_a_second_writer_is_refused_with_one_line_naming_the_first(tmp_path):
         first.send_signal(signal.SIGKILL)
         first.communicate(timeout=60)
     _assert_no_survivor(first.pid)
-    # The kernel released the dead writer's lock: the run resumes.
-    resumed = _rtla([*BABBLE, "--out", str(out), "--resume"])
-    assert resumed.returncode == 0, resumed.stderr
+    # The kernel released the dead writer's lock (a resume would take it).
+    StoreLock(out / STORE_NAME).acquire().release()
 
 
 def _file_size_limit(limit: int):
