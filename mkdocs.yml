@@ -59,6 +59,7 @@ nav:
   - Robot output: robot.md
   - Self-collision: collision.md
   - Architecture: architecture.md
+  - Reliability: reliability.md
   - Measured results:
       - Core: benchmarks/core.md
       - PDFF: benchmarks/pdff.md

@@ -134,9 +134,7 @@ def _untimed(value):
     """``value`` without the keys that hold times (wall times, creation dates)."""
     if isinstance(value, dict):
         return {
-            k: _untimed(v)
-            for k, v in value.items()
-            if not (k.endswith("time_s") or k == "created")
+            k: _untimed(v) for k, v in value.items() if not (k.endswith("time_s") or k == "created")
         }
     if isinstance(value, list):
         return [_untimed(v) for v in value]
@@ -292,7 +290,20 @@ def test_workers_beyond_the_chunks_are_not_started(tmp_path):
     assert summary["workers"] == 2  # 8 goals in chunks of 4
 
 
-@pytest.mark.skipif(os.geteuid() != 0, reason="needs root to run as nobody")
+def _read_only_view(folder: Path) -> list[str] | None:
+    """A command prefix that runs its command with ``folder`` mounted read-only (a bind
+    mount in a private mount namespace: root ignores file modes), or None if this
+    machine cannot (not root, no ``unshare``)."""
+    if os.geteuid() != 0 or shutil.which("unshare") is None:
+        return None
+    script = 'mount --bind "$0" "$0" && mount -o remount,bind,ro "$0" "$0" && exec "$@"'
+    prefix = ["unshare", "--mount", "sh", "-c", script, str(folder)]
+    probe = subprocess.run([*prefix, "touch", str(folder / "probe")], capture_output=True)
+    if probe.returncode == 0 or (folder / "probe").exists():
+        return None
+    return prefix
+
+
 def test_evaluate_reads_a_read_only_model_folder_without_changing_it(tmp_path, reference):
     folder = tmp_path / "model"
     shutil.copytree(reference, folder)
@@ -300,18 +311,15 @@ def test_evaluate_reads_a_read_only_model_folder_without_changing_it(tmp_path, r
     (folder / "empty" / STORE_NAME).touch()  # a store a killed run left empty
     for name in ("model.npz", "model.json"):
         shutil.copy(folder / name, folder / "empty" / name)
+    prefix = _read_only_view(folder)
+    if prefix is None:
+        pytest.skip("cannot mount a read-only view here (needs root and unshare)")
     before = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
-    for path in [folder, *folder.rglob("*")]:
-        path.chmod(0o555 if path.is_dir() else 0o444)
-    results = tmp_path / "results"
-    results.mkdir()
-    results.chmod(0o777)
     for model in (folder, folder / "empty"):
-        where = results / model.name
+        where = tmp_path / "results" / model.name
+        command = ["evaluate", str(model), "--n", "20", "--out", str(where), "--json"]
         done = subprocess.run(
-            ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups"]
-            + [sys.executable, "-m", "rtla", "evaluate", str(model), "--n", "20"]
-            + ["--out", str(where), "--json"],
+            [*prefix, sys.executable, "-m", "rtla", *command],
             capture_output=True,
             text=True,
             env=ENV,

@@ -118,7 +118,6 @@ def evaluate(
         from rtla.store import BabbleStore, store_started
 
         if store_started(store):  # an empty file (a run killed at its start) has no tasks
-
             with BabbleStore.open(store, read_only=True) as opened:  # never changes it
                 training = opened.tasks()["goal"]
         figure = error_map_figure(
