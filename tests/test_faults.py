@@ -414,3 +414,49 @@ def test_an_interrupted_training_resumes_from_its_checkpoint_and_ends_bit_identi
         assert a.files == b.files
         for name in a.files:
             assert a[name].tobytes() == b[name].tobytes(), name
+
+
+def test_an_interrupted_babble_resumes_its_training_from_the_checkpoint(tmp_path, monkeypatch):
+    """``rtla babble``'s amortised training: interrupted right after its third checkpoint,
+    ``--resume`` continues from it (not from step 1) and saves the same model."""
+    from rtla.babbling.run import CHECKPOINT_NAME
+    from rtla.cli.babble_interrupt import kept
+    from rtla.rtm.amortised import checkpoint
+
+    steps = 20  # a checkpoint every 2 steps
+    reference = tmp_path / "reference"
+    run_babble(SMALL, reference, backend="serial", train_steps=steps)
+    save, saved = checkpoint.TrainingCheckpoint.save, []
+
+    def save_then_stop(self, step, *args):
+        save(self, step, *args)
+        saved.append(step)
+        if len(saved) == 3:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(checkpoint.TrainingCheckpoint, "save", save_then_stop)
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        run_babble(SMALL, out, backend="serial", train_steps=steps)
+    assert saved == [2, 4, 6] and checkpoint.saved_step(out / CHECKPOINT_NAME) == 6
+    said = kept(out, 8)
+    assert said is not None and "8 of 8 tasks kept" in said and "training at step 6" in said
+    saved.clear()
+
+    def save_and_note(self, step, *args):
+        save(self, step, *args)
+        saved.append(step)
+
+    monkeypatch.setattr(checkpoint.TrainingCheckpoint, "save", save_and_note)
+    restored = checkpoint.TrainingCheckpoint.restore
+    resumed_at = []
+
+    def spy(self, *args):
+        resumed_at.append(restored(self, *args)[0])
+        return resumed_at[-1], 0.0
+
+    monkeypatch.setattr(checkpoint.TrainingCheckpoint, "restore", spy)
+    run_babble(SMALL, out, backend="serial", resume=True, train_steps=steps)
+    assert resumed_at == [6] and saved[0] == 8  # continued, not started again
+    assert not (out / CHECKPOINT_NAME).exists()  # removed once the model was saved
+    assert model_content(out) == model_content(reference)

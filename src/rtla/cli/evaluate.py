@@ -112,11 +112,10 @@ def evaluate(
     (out_dir / "evaluation.json").write_text(json.dumps(to_jsonable(payload), indent=2) + "\n")
     if not no_plots:
         from rtla.plots.babble import error_map_figure, save_figure
+        from rtla.store import BabbleStore, store_started
 
         training = None
         store = model_dir / "babble.sqlite"
-        from rtla.store import BabbleStore, store_started
-
         if store_started(store):  # an empty file (a run killed at its start) has no tasks
             with BabbleStore.open(store, read_only=True) as opened:  # never changes it
                 training = opened.tasks()["goal"]
