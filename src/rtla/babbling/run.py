@@ -188,7 +188,7 @@ def run_babble(
         with open_store(config, out / STORE_NAME, resume) as store:
             resumed_tasks = store.n_tasks()
             useful = useful_workers(config, strategy, store)
-            workers = min(workers or default_workers(), useful)
+            workers = min(default_workers() if workers is None else workers, useful)
             with make_backend(backend, workers, address, warm_up=warm_solver) as executor:
                 babble_chunks(config, strategy, store, executor, progress)
                 worker_count = executor.workers
