@@ -307,28 +307,37 @@ def _read_only_view(folder: Path) -> list[str] | None:
 def test_evaluate_reads_a_read_only_model_folder_without_changing_it(tmp_path, reference):
     folder = tmp_path / "model"
     shutil.copytree(reference, folder)
-    (folder / "empty").mkdir()
-    (folder / "empty" / STORE_NAME).touch()  # a store a killed run left empty
-    for name in ("model.npz", "model.json"):
-        shutil.copy(folder / name, folder / "empty" / name)
     prefix = _read_only_view(folder)
     if prefix is None:
         pytest.skip("cannot mount a read-only view here (needs root and unshare)")
     before = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
-    for model in (folder, folder / "empty"):
-        where = tmp_path / "results" / model.name
-        command = ["evaluate", str(model), "--n", "20", "--out", str(where), "--json"]
-        done = subprocess.run(
-            [*prefix, sys.executable, "-m", "rtla", *command],
-            capture_output=True,
-            text=True,
-            env=ENV,
-            timeout=120,
-        )
-        assert done.returncode == 0, done.stderr
-        assert (where / "error_map.png").is_file()
+    where = tmp_path / "results"
+    command = ["evaluate", str(folder), "--n", "20", "--out", str(where), "--json"]
+    done = subprocess.run(
+        [*prefix, sys.executable, "-m", "rtla", *command],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert (where / "error_map.png").is_file()  # the figure that reads the store
     after = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
-    assert after == before  # nothing written, no journal, no database made of the empty file
+    assert after == before  # nothing written, no journal
+
+
+def test_evaluate_leaves_an_empty_store_file_empty(tmp_path, reference, capsys):
+    from rtla.cli import main
+
+    folder = tmp_path / "model"
+    folder.mkdir()
+    for name in ("model.npz", "model.json"):
+        shutil.copy(reference / name, folder / name)
+    (folder / STORE_NAME).touch()  # the trace of a run killed as its store appeared
+    assert main(["evaluate", str(folder), "--n", "10", "--out", str(tmp_path / "e")]) == 0
+    assert (tmp_path / "e" / "error_map.png").is_file()
+    assert (folder / STORE_NAME).stat().st_size == 0
+    assert sorted(p.name for p in folder.iterdir()) == [STORE_NAME, "model.json", "model.npz"]
 
 
 CYCLIC_URDF = """<robot name="cyclic">
