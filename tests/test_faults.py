@@ -27,6 +27,7 @@ import numpy as np
 import pytest
 
 from rtla.babbling import BabbleConfig, run_babble
+from rtla.errors import ConfigurationError
 from rtla.store import STORE_NAME, BabbleStore, StoreLock
 
 SRC = Path(__file__).resolve().parents[1] / "src"
@@ -268,6 +269,17 @@ def test_a_run_killed_as_its_store_appeared_can_start_again_or_resume(tmp_path, 
     reference = tmp_path / "reference"
     run_babble(SMALL, reference, backend="serial", model_kind="nearest")
     assert store_content(path) == store_content(reference / STORE_NAME)
+
+
+def test_another_programs_database_is_never_replaced(tmp_path):
+    path = tmp_path / STORE_NAME
+    with sqlite3.connect(path) as connection:
+        connection.execute("CREATE TABLE results (value REAL)")
+    before = path.read_bytes()
+    for resume in (False, True):
+        with pytest.raises(ConfigurationError, match="is not a babbling store"):
+            run_babble(SMALL, tmp_path, backend="serial", resume=resume, model_kind="nearest")
+    assert path.read_bytes() == before
 
 
 def test_store_creation_is_atomic(tmp_path, monkeypatch):

@@ -31,6 +31,9 @@ from urllib.parse import quote
 
 from rtla.errors import ConfigurationError
 
+#: The tables of a store (a file with others is not a trace of a babbling run).
+_TABLES = {"meta", "chunks", "tasks", "hindsight", "rounds"}
+
 #: Lock files of this process, closed in a forked child (which must not hold them).
 _held: dict[int, int] = {}
 
@@ -88,11 +91,19 @@ def store_started(path: Path) -> bool:
         return False
     connection = connect(path, read_only=True)
     try:
-        return has_run(connection)
+        if has_run(connection):
+            return True
+        listed = connection.execute("SELECT name FROM sqlite_master WHERE type = 'table'")
+        tables = {row[0] for row in listed if not row[0].startswith("sqlite_")}
+        count = "SELECT COUNT(*) FROM tasks"
+        rows = connection.execute(count).fetchone()[0] if "tasks" in tables else 0
     except sqlite3.DatabaseError as error:
         raise ConfigurationError(f"{path} is not a babbling store ({error})") from None
     finally:
         connection.close()
+    if not tables <= _TABLES or rows:  # another program's database: never replace it
+        raise ConfigurationError(f"{path} is not a babbling store; choose another --out")
+    return False
 
 
 def remove_store_files(path: Path) -> None:
