@@ -130,9 +130,12 @@ class StoreLock:
         self._fd: int | None = None
 
     def acquire(self) -> StoreLock:
-        """Take the lock, or raise ConfigurationError naming the process that holds it."""
-        import fcntl
-
+        """Take the lock, or raise ConfigurationError naming the process that holds it
+        (where there is no ``fcntl``, Windows, nothing is locked)."""
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX
+            return self
         self.lock_path.parent.mkdir(parents=True, exist_ok=True)
         fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
