@@ -1,7 +1,25 @@
-"""``python -m rtla`` runs the command line."""
+"""The ``rtla`` program (``rtla`` and ``python -m rtla``): the command line, with its
+signal handlers installed before the command line is imported."""
+
+from __future__ import annotations
 
 import sys
 
-from rtla.cli import main
+from rtla import interrupts
 
-sys.exit(main())
+
+def run() -> None:
+    """Install the signal handlers, run the command line, exit with its code."""
+    interrupts.install()
+    try:
+        from rtla.cli import main
+    except KeyboardInterrupt as interrupt:  # while the command line was being imported
+        print("rtla: error: interrupted", file=sys.stderr)
+        sys.exit(128 + interrupts.signal_of(interrupt))
+    code = main()  # it disarms the handlers when the command has returned
+    interrupts.ignore()
+    sys.exit(code)
+
+
+if __name__ == "__main__":
+    run()

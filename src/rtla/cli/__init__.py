@@ -15,8 +15,8 @@ from rtla.cli import predict as _predict  # noqa: F401  (registers the sub-comma
 from rtla.cli import reach as _reach  # noqa: F401  (registers the sub-command)
 from rtla.cli.app import app
 from rtla.cli.common import stderr_console
-from rtla.cli.signals import RunInterrupted, handle_signals, received, signal_of
 from rtla.errors import ConfigurationError
+from rtla.interrupts import RunInterrupted, handle_signals, received, signal_of
 
 __all__ = ["app", "main"]
 
@@ -27,7 +27,7 @@ def main(argv: list[str] | None = None) -> int:
     Bad input (:class:`~rtla.errors.ConfigurationError` or a command-line usage
     error) prints one line on stderr and returns 2, never a traceback. Ctrl-C or
     SIGTERM prints one line (what was kept and how to continue, where the command
-    keeps work) and returns 130 or 143 (:mod:`rtla.cli.signals`).
+    keeps work) and returns 130 or 143 (:mod:`rtla.interrupts`).
     """
     argv = join_multi_value_options(sys.argv[1:] if argv is None else list(argv))
     if not argv:

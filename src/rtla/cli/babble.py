@@ -7,6 +7,7 @@ from typing import Annotated
 
 import typer
 
+from rtla import interrupts
 from rtla.babbling.config import DEFAULT_BABBLE_PIBB, BabbleConfig
 from rtla.babbling.models import DEFAULT_MODEL
 from rtla.babbling.simulator import SIMULATOR_HELP, SIMULATORS
@@ -159,10 +160,12 @@ def babble(
         state = {"done": 0}
 
         def progress(done: int, total: int) -> None:
+            interrupts.check()
             advance(done - state["done"])
             state["done"] = done
 
         def train_progress(step: int, steps: int, record: dict[str, float]) -> None:
+            interrupts.check()
             info(
                 f"training the amortised model: step {step}/{steps}, validation "
                 f"{record['success']:.1%} within R_c, median "

@@ -1,7 +1,7 @@
 """What an interrupted or failed ``rtla babble`` kept, said in its one line.
 
 :func:`kept_on_failure` wraps the run: Ctrl-C or SIGTERM becomes a
-:class:`rtla.cli.signals.RunInterrupted` (exit 130 / 143), a refused write (disk full)
+:class:`rtla.interrupts.RunInterrupted` (exit 130 / 143), a refused write (disk full)
 an :class:`OSError` (exit 2), each with a line saying how many tasks the store kept,
 the training checkpoint if one was written, and that ``--resume`` continues.
 """
@@ -13,7 +13,7 @@ import signal
 from collections.abc import Iterator
 from pathlib import Path
 
-from rtla.cli.signals import RunInterrupted, signal_of
+from rtla.interrupts import RunInterrupted, signal_of
 from rtla.store import STORE_NAME, BabbleStore, store_started
 
 

@@ -7,6 +7,12 @@ that keeps work across runs (``rtla babble``) turns the interruption into a
 :class:`RunInterrupted` whose message says what was kept and how to continue;
 :func:`rtla.cli.main` prints that line (or ``interrupted``) and returns ``128 + N``
 (130 for SIGINT, 143 for SIGTERM).
+
+The program itself (:func:`rtla.__main__.run`, behind ``rtla`` and ``python -m rtla``)
+installs the handlers (:func:`install`) before it imports the command line (most of
+its start-up), and ignores the signals once the command has returned (:func:`ignore`):
+a signal then changes nothing. This module imports nothing of rtla, so that it can
+come first.
 """
 
 from __future__ import annotations
@@ -56,8 +62,12 @@ def signal_of(interrupt: BaseException) -> int:
     return int(getattr(interrupt, "signum", received() or signal.SIGINT))
 
 
+#: Whether a signal raises now (False once the command has returned).
+_armed = [False]
+
+
 def _raise(signum: int, frame: FrameType | None) -> None:
-    if _received:  # winding down already: one interruption is enough
+    if _received or not _armed[0]:  # winding down already, or nothing left to stop
         return
     _received.append(signum)
     raise Interrupted(signum)
@@ -70,13 +80,47 @@ def handle_signals() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    _received.clear()
     former = {signum: signal.signal(signum, _raise) for signum in HANDLED}
+    _armed[0] = True
     try:
+        check()  # a signal during the program's start-up whose exception was lost
         yield
     finally:
+        _armed[0] = False  # first: a signal from here on changes nothing
         for signum, handler in former.items():
             signal.signal(signum, handler)
+        _received.clear()
 
 
-__all__ = ["Interrupted", "RunInterrupted", "handle_signals", "received", "signal_of"]
+def check() -> None:
+    """Raise :class:`Interrupted` if a signal arrived whose exception was lost (raised
+    inside a finaliser or a library's catch-all); called where a command reports
+    progress, so such a signal still stops it."""
+    if _received and _armed[0]:
+        raise Interrupted(_received[0])
+
+
+def install() -> None:
+    """SIGINT and SIGTERM raise :class:`Interrupted` from now on (the program's start)."""
+    _received.clear()
+    _armed[0] = True
+    for signum in HANDLED:
+        signal.signal(signum, _raise)
+
+
+def ignore() -> None:
+    """SIGINT and SIGTERM are ignored from now on (the program's end)."""
+    for signum in HANDLED:
+        signal.signal(signum, signal.SIG_IGN)
+
+
+__all__ = [
+    "Interrupted",
+    "RunInterrupted",
+    "check",
+    "handle_signals",
+    "ignore",
+    "install",
+    "received",
+    "signal_of",
+]
