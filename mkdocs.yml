@@ -72,6 +72,7 @@ nav:
       - Robot limits: benchmarks/limits.md
       - Autodiff: benchmarks/autodiff.md
       - Self-collision: benchmarks/collision.md
+      - Faults: benchmarks/faults.md
   - API reference:
       - rtla: reference/rtla.md
       - rtla.arms: reference/rtla.arms.md

@@ -49,6 +49,8 @@ BABBLE = [
     *("--updates", "60", "--model", "nearest", "--no-plots", "--workers", "2"),
 ]
 SIGNALS = ("SIGINT", "SIGTERM", "SIGKILL")
+#: The first runs that went wrong (signal, exit code, last line of stderr).
+EXAMPLES: list[dict[str, Any]] = []
 
 
 def group_members(pgid: int) -> list[int]:
@@ -114,15 +116,17 @@ def cycle(out: Path, reference: Any, rng: np.random.Generator, tally: Counter) -
         tally["orphans"] += len(survivors(process.pid))
         tally["tracebacks"] += "Traceback" in stderr
         code = process.returncode
+        line = stderr.strip().splitlines()[-1] if stderr.strip() else ""
         if code == 0:
             tally["finished runs"] += 1
             tally["results differing from the uninterrupted run"] += content(out) != reference
             return
         tally[f"runs ended by {name}"] += 1
         expected = {"SIGINT": 130, "SIGTERM": 143, "SIGKILL": -signal.SIGKILL}[name]
-        line = stderr.strip().splitlines()[-1] if stderr.strip() else ""
         wrong = code != expected or (name != "SIGKILL" and "rtla: error: interrupted" not in line)
         tally["interrupted runs with a wrong exit code or line"] += wrong
+        if (wrong or "Traceback" in stderr) and len(EXAMPLES) < 10:
+            EXAMPLES.append({"signal": name, "exit_code": code, "last_line": line[-300:]})
 
 
 def checkpoint_cost() -> dict[str, float]:
@@ -187,6 +191,7 @@ def main() -> None:
         "seed": args.seed,
         "wall_time_s": time.perf_counter() - started,
         "counts": dict(tally),
+        "wrong_runs": EXAMPLES,
         "checkpoint": cost,
     }
     rows = "\n".join(f"| {key} | {value} |" for key, value in sorted(tally.items()))
