@@ -481,3 +481,21 @@ def test_an_interrupted_babble_resumes_its_training_from_the_checkpoint(tmp_path
     assert resumed_at == [6] and saved[0] == 8  # continued, not started again
     assert not (out / CHECKPOINT_NAME).exists()  # removed once the model was saved
     assert model_content(out) == model_content(reference)
+
+
+def test_a_signal_whose_exception_was_swallowed_still_stops_the_command():
+    from rtla import interrupts
+
+    with interrupts.handle_signals():
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(1.0)  # the handler raises here
+        except interrupts.Interrupted:
+            pass  # swallowed, as a finaliser or a catch-all would
+        else:
+            pytest.fail("SIGTERM did not raise")
+        with pytest.raises(interrupts.Interrupted) as raised:
+            interrupts.check()  # the next progress report
+        assert raised.value.signum == signal.SIGTERM
+    interrupts.check()  # the command has returned: nothing to stop
+    assert interrupts.received() is None
