@@ -7,11 +7,13 @@ from typing import Annotated
 
 import typer
 
+from rtla import interrupts
 from rtla.babbling.config import DEFAULT_BABBLE_PIBB, BabbleConfig
 from rtla.babbling.models import DEFAULT_MODEL
 from rtla.babbling.simulator import SIMULATOR_HELP, SIMULATORS
 from rtla.babbling.strategies import strategy_names
 from rtla.cli.app import app
+from rtla.cli.babble_interrupt import kept_on_failure
 from rtla.cli.common import (
     ArmSpec,
     JsonFlag,
@@ -22,7 +24,7 @@ from rtla.cli.common import (
 from rtla.errors import ConfigurationError
 from rtla.parallel import BACKENDS
 from rtla.pibb import PIBBSettings
-from rtla.store import STORE_NAME
+from rtla.store import STORE_NAME, StoreLock, store_started
 from rtla.task import ReachSettings
 
 #: Defaults of ``rtla babble``, read from the settings dataclasses they fill.
@@ -147,19 +149,23 @@ def babble(
             "stop_on_success": stop_on_success,
         },
     )
-    if not resume and (out / STORE_NAME).exists():
+    if (out / STORE_NAME).exists():
+        StoreLock(out / STORE_NAME).acquire().release()  # refused if a run is using it
+    if not resume and store_started(out / STORE_NAME):
         raise ConfigurationError(
             f"{out} already holds a babbling run; add --resume to continue it "
             "or choose another --out"
         )
-    with progress_bar("babbling tasks", goals) as advance:
+    with progress_bar("babbling tasks", goals) as advance, kept_on_failure(out, goals):
         state = {"done": 0}
 
         def progress(done: int, total: int) -> None:
+            interrupts.check()
             advance(done - state["done"])
             state["done"] = done
 
         def train_progress(step: int, steps: int, record: dict[str, float]) -> None:
+            interrupts.check()
             info(
                 f"training the amortised model: step {step}/{steps}, validation "
                 f"{record['success']:.1%} within R_c, median "
