@@ -343,6 +343,7 @@ def test_predict_json_fields(small_model):
     assert set(exported["predictions"][0]) - set(data["predictions"][0]) == {
         "trajectory_csv",
         "trajectory_files",
+        "animation_gif",
     }
     assert sorted(fields) == sorted(documented_fields("predict.predictions"))
 

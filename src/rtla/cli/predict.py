@@ -39,6 +39,9 @@ from rtla.cli.model_options import RefineSpace, RefineUpdates, check_refine, loa
 from rtla.errors import ConfigurationError
 from rtla.report import execution_report
 
+#: ``--out`` animates the first this many goals (reach.gif, reach_0002.gif, ...).
+MAX_ANIMATIONS = 8
+
 
 @app.command()
 def predict(
@@ -155,6 +158,13 @@ def predict(
         "predictions": predictions,
     }
     if out is not None:
+        from rtla.plots.animation import ANIMATION_FILE, save_reach_animation
+
+        # the motion of the first goal animated (reach.gif), each further one numbered
+        for i in range(min(len(goal_values), MAX_ANIMATIONS)):
+            name = ANIMATION_FILE if i == 0 else f"reach_{i + 1:04d}.gif"
+            gif = save_reach_animation(out / name, task.subset(i), result.thetas[i])
+            predictions[i]["animation_gif"] = str(gif)
         (out / "predictions.json").write_text(json.dumps(to_jsonable(payload), indent=2) + "\n")
     if as_json:
         print_json(payload)

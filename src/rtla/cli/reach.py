@@ -189,7 +189,8 @@ def reach(
 def write_outputs(
     out: Path, task: ReachTask, result: SolveResult, payload: dict, plots: bool
 ) -> None:
-    """Write result.json, theta.csv, trajectory.csv, history.csv and the figures."""
+    """Write result.json, theta.csv, trajectory.csv, history.csv, the figures and
+    reach.gif (the motion animated)."""
     from rtla.cli.common import to_jsonable
 
     out.mkdir(parents=True, exist_ok=True)
@@ -202,3 +203,6 @@ def write_outputs(
         from rtla.plots.reach import save_reach_figures
 
         save_reach_figures(out, task, result)
+        from rtla.plots.animation import ANIMATION_FILE, save_reach_animation
+
+        save_reach_animation(out / ANIMATION_FILE, task, result.theta)
