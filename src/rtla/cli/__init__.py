@@ -13,6 +13,7 @@ from rtla.cli import evaluate as _evaluate  # noqa: F401  (registers the sub-com
 from rtla.cli import pdff as _pdff  # noqa: F401  (registers the sub-command)
 from rtla.cli import predict as _predict  # noqa: F401  (registers the sub-command)
 from rtla.cli import reach as _reach  # noqa: F401  (registers the sub-command)
+from rtla.cli import view as _view  # noqa: F401  (registers the sub-command)
 from rtla.cli.app import app
 from rtla.cli.common import stderr_console
 from rtla.errors import ConfigurationError

@@ -12,6 +12,8 @@ server keeps answering.
 
 from __future__ import annotations
 
+import contextlib
+import sys
 import threading
 import time
 from pathlib import Path
@@ -62,9 +64,10 @@ class ReachViewer:
         self.session = session
         self.settings = settings or ViewSettings()
         arm = session.arm
-        self.server = viser.ViserServer(
-            host=self.settings.host, port=self.settings.port, verbose=False
-        )
+        with contextlib.redirect_stdout(sys.stderr):  # viser's banner: not on stdout
+            self.server = viser.ViserServer(
+                host=self.settings.host, port=self.settings.port, verbose=False
+            )
         self.server.scene.set_up_direction("+z")
         self.body = arm_body(arm, meshes=self.settings.meshes)
         self.workspace = add_workspace(self.server, arm)
@@ -127,7 +130,8 @@ class ReachViewer:
     def close(self) -> None:
         """Stop playback and the server."""
         self.player.close()
-        self.server.stop()
+        with contextlib.redirect_stdout(sys.stderr):
+            self.server.stop()
 
     # ------------------------------------------------------------------ goals
     def _on_gizmo(self, event: Any) -> None:

@@ -23,6 +23,7 @@ SOURCE_NAMES = {
     "pibb": "PI^BB from scratch",
     "refined": "refined with PI^BB",
     "mujoco": "MuJoCo (servo-driven arm)",
+    "store": "babbling store",
 }
 
 

@@ -43,7 +43,8 @@ class Plan:
     Attributes
     ----------
     source : str
-        How it was made: ``model``, ``pibb``, ``refined`` or ``mujoco``.
+        How it was made: ``model``, ``pibb``, ``refined``, ``mujoco`` or ``store`` (a
+        babbling store's reach).
     goal, start, theta : numpy.ndarray
         ``(p,)``, ``(N,)`` and ``(B, N)``.
     t, q : numpy.ndarray
@@ -123,10 +124,11 @@ class ReachSession:
         self.seed = seed
         self.start = self.arm.default_start()
 
-    def task(self, goal: Any, rollout: Any = None) -> ReachTask:
-        """The reach task from the session's start to ``goal``."""
+    def task(self, goal: Any, rollout: Any = None, start: Any = None) -> ReachTask:
+        """The reach task to ``goal`` from ``start`` (default: the session's start)."""
         goal = np.asarray(goal, dtype=float).reshape(-1)[: self.arm.dim]
-        return ReachTask(self.arm, goal, self.start, settings=self.settings, rollout=rollout)
+        start = self.start if start is None else np.asarray(start, dtype=float)
+        return ReachTask(self.arm, goal, start, settings=self.settings, rollout=rollout)
 
     def outside(self, goal: Any) -> float:
         """How far ``goal`` lies outside the reachable set (m; 0 inside)."""
@@ -186,7 +188,7 @@ class ReachSession:
         """``updates`` PI^BB updates (over the final posture) from ``plan``."""
         from rtla.rtm import refine
 
-        task = self.task(plan.goal)
+        task = self.task(plan.goal, start=plan.start)
         started = time.perf_counter()
         result = refine(plan.theta[None], task.as_batch(), updates, seed=self.seed)
         theta = np.asarray(result.theta)[0]
@@ -197,7 +199,7 @@ class ReachSession:
         from rtla.rollout.mujoco import MujocoRollout
 
         rollout = MujocoRollout.for_arm(self.arm, self.settings.basis())
-        task = self.task(plan.goal, rollout=rollout)
+        task = self.task(plan.goal, rollout=rollout, start=plan.start)
         started = time.perf_counter()
         simulated = self.plan(task, plan.theta, "mujoco", 0.0, plan.updates)
         return replace(simulated, compute_s=time.perf_counter() - started)
