@@ -39,20 +39,55 @@ def test_modules_are_short():
     assert not long, f"modules over {MAX_LINES} lines: {long}"
 
 
-@pytest.mark.parametrize("edge", ["rtla.cli", "rtla.plots"])
+EDGES = ("rtla.cli", "rtla.plots", "rtla.view", "rtla.__main__")
+
+
+@pytest.mark.parametrize("edge", ["rtla.cli", "rtla.plots", "rtla.view"])
 def test_nothing_below_the_edge_imports_it(edge):
     offenders = {
         module_name(path): sorted(name for name in imported(path) if name.startswith(edge))
         for path in MODULES
-        if not module_name(path).startswith(("rtla.cli", "rtla.plots", "rtla.__main__"))
+        if not module_name(path).startswith(EDGES)
     }
     offenders = {k: v for k, v in offenders.items() if v}
     assert not offenders, f"core modules import {edge}: {offenders}"
 
 
+def third_party(path: Path) -> set[str]:
+    """Top-level names of every module a file imports."""
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+def test_only_the_viewer_imports_viser():
+    """viser (the view extra) is the viewer's alone: the core, the figures and the CLI
+    (which imports rtla.view.app only inside ``rtla view``) never import it."""
+    offenders = [
+        module_name(path)
+        for path in MODULES
+        if not module_name(path).startswith("rtla.view") and "viser" in third_party(path)
+    ]
+    assert not offenders, offenders
+
+
+def test_the_viewer_does_not_use_the_cli():
+    offenders = [
+        module_name(path)
+        for path in MODULES
+        if module_name(path).startswith("rtla.view")
+        and any(name.startswith("rtla.cli") for name in imported(path))
+    ]
+    assert not offenders, offenders
+
+
 def test_parallel_knows_nothing_above_it():
     path = SOURCE / "parallel.py"
-    above = {"rtla.babbling", "rtla.rtm", "rtla.evaluate", "rtla.cli", "rtla.plots"}
+    above = {"rtla.babbling", "rtla.rtm", "rtla.evaluate", "rtla.cli", "rtla.plots", "rtla.view"}
     assert not {n for n in imported(path) if any(n.startswith(a) for a in above)}
 
 

@@ -31,6 +31,8 @@ from rtla.plots.draw import (
 
 #: File name of the animation in an ``--out`` directory.
 ANIMATION_FILE = "reach.gif"
+#: How long the GIF rests on the final posture before it loops (ms).
+HOLD_MS = 1200
 #: Arm colour in the animation.
 ARM_COLOR = "#1f4e9c"
 
@@ -53,7 +55,7 @@ def reach_animation_frames(
     *,
     title: str = "",
     n_frames: int = 36,
-    hold_frames: int = 6,
+    hold_frames: int = 0,
     size_px: tuple[int, int] = (480, 400),
 ) -> list[Image.Image]:
     """Frames of the motion ``q`` ``(M + 1, N)`` at times ``t`` ``(M + 1,)``.
@@ -101,7 +103,9 @@ def reach_animation_frames(
         draw_goal(ax, goal, radius, label=False)
         extent = 1.08 * float(arm.reach)
         planar_axes(ax, (-extent, -extent), (extent, extent))
-    coords = (lambda p: [p[..., i] for i in range(3)]) if spatial else (lambda p: [p[..., 0], p[..., 1]])
+    coords = (
+        (lambda p: [p[..., i] for i in range(3)]) if spatial else (lambda p: [p[..., 0], p[..., 1]])
+    )
     (arm_line,) = ax.plot(
         *coords(points[0]),
         "-o",
@@ -157,7 +161,7 @@ def save_reach_animation(
     n_frames
         Samples of the motion shown.
     duration_s
-        Play time of the motion (the final posture is held a little longer).
+        Play time of the motion (the final posture is then held :data:`HOLD_MS`).
 
     Returns
     -------
@@ -176,15 +180,16 @@ def save_reach_animation(
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     palette = [frame.quantize(colors=64, method=Image.Quantize.MEDIANCUT) for frame in frames]
+    step_ms = max(20, round(1000 * duration_s / max(1, len(frames))))
     palette[0].save(
         path,
         save_all=True,
         append_images=palette[1:],
-        duration=max(20, round(1000 * duration_s / max(1, n_frames))),
+        duration=[step_ms] * (len(frames) - 1) + [step_ms + HOLD_MS],  # rest at the end
         loop=0,
         optimize=True,
     )
     return path
 
 
-__all__ = ["ANIMATION_FILE", "reach_animation_frames", "save_reach_animation"]
+__all__ = ["ANIMATION_FILE", "HOLD_MS", "reach_animation_frames", "save_reach_animation"]

@@ -36,7 +36,9 @@ def import_viser() -> Any:
     except ImportError:
         from rtla.errors import ConfigurationError
 
-        raise ConfigurationError("rtla view needs the 'view' extra: pip install 'rtla[view]'")
+        raise ConfigurationError(
+            "rtla view needs the 'view' extra: pip install 'rtla[view]'"
+        ) from None
     return viser
 
 

@@ -5,9 +5,9 @@
 protocol (a websocket; no driver binary). viser's page keeps its connection in a web
 worker; before that worker runs, a small hook is installed on its ``WebSocket``: every
 message the page receives from the viewer is time-stamped there (``performance.now()``),
-and the page can send a message on the viewer's own connection. So a test moves the goal *through the page* (the same
-message viser's gizmo sends when dragged), reads what the page received, and takes a
-screenshot of what it rendered.
+and the page can send a message on the viewer's own connection. So a test moves the
+goal *through the page* (the same message viser's gizmo sends when dragged), reads
+what the page received, and takes a screenshot of what it rendered.
 
 :func:`decode_frame` reads viser's wire format (a zstd-compressed msgpack header and
 raw buffers); :func:`goal_move_message` encodes a gizmo move. Used by the browser test,
@@ -283,6 +283,15 @@ class HeadlessChromium:
             (float(e["t"]), decode_frame(base64.b64decode(e["b64"])) if e["b64"] else [])
             for e in entries
         ]
+
+    def dismiss_notifications(self) -> int:
+        """Close the page's notifications (viser's note on software WebGL); how many."""
+        script = (
+            "(() => { const buttons = document.querySelectorAll("
+            "'[class*=\"Notification\"] button'); buttons.forEach(b => b.click());"
+            " return buttons.length; })()"
+        )
+        return int(self.evaluate(script, in_worker=False))
 
     def screenshot(self, path: str | Path) -> Path:
         """Save a PNG of the page."""

@@ -104,7 +104,7 @@ def _materials(root: ElementTree.Element) -> dict[str, tuple[int, int, int]]:
         name = material.get("name")
         if name and colour is not None:
             rgba = _numbers(colour.get("rgba"), (0.8, 0.8, 0.8, 1.0))
-            colours[name] = tuple(int(round(255 * float(c))) for c in rgba[:3])
+            colours[name] = tuple(round(255 * float(c)) for c in rgba[:3])
     return colours  # type: ignore[return-value]
 
 
@@ -124,7 +124,7 @@ def _visual(
         colour = material.find("color")
         if colour is not None:
             rgba = _numbers(colour.get("rgba"), (0.8, 0.8, 0.8, 1.0))
-            rgb = tuple(int(round(255 * float(c))) for c in rgba[:3])
+            rgb = tuple(round(255 * float(c)) for c in rgba[:3])
         else:
             rgb = colours.get(material.get("name", ""))
     mesh = geometry.find("mesh")
