@@ -112,7 +112,7 @@ class ReachViewer:
         if self.session.arm.dim == 2:
             eye = centre + radius * np.array([0.0, -0.9, 2.1])
         else:
-            eye = centre + radius * np.array([1.5, -1.5, 0.9])
+            eye = centre + radius * np.array([1.05, -1.15, 0.45])
         self.server.initial_camera.position = eye
         self.server.initial_camera.look_at = centre
         self.server.gui.configure_theme(show_share_button=False, control_width="medium")

@@ -133,7 +133,7 @@ def add_workspace(server: Any, arm: Arm) -> dict[str, float]:
             "/workspace/shell",
             radius=outer,
             color=WORKSPACE_RGB,
-            opacity=0.06,
+            opacity=0.035,
             subdivisions=3,
             position=centre,
             side="double",

@@ -83,7 +83,8 @@ class Plan:
 
 @dataclass(frozen=True)
 class Execution:
-    """What the robot would execute of a plan: duration and whether every limit holds."""
+    """What the robot would execute of a plan: duration, whether every limit holds, and
+    the worst violations in brief (``velocity of joint 2 (2.54 > 2.18)``)."""
 
     duration_s: float
     limits_hold: bool
@@ -210,7 +211,11 @@ class ReachSession:
             self.arm, self.settings, plan.start, plan.theta, control_rate_hz=control_rate_hz
         )
         held = executable.limits
-        return Execution(executable.duration_s, held.holds, [str(v) for v in held.violations[:3]])
+        brief = [
+            f"{v.kind} of joint {v.joint} ({abs(v.value):.3g} > {abs(v.limit):.3g})"
+            for v in held.violations[:3]
+        ]
+        return Execution(executable.duration_s, held.holds, brief)
 
     def export(
         self, plan: Plan, out: str | Path, control_rate_hz: float = DEFAULT_CONTROL_RATE_HZ
