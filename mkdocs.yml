@@ -58,6 +58,7 @@ nav:
   - Dynamics: dynamics.md
   - Robot output: robot.md
   - Self-collision: collision.md
+  - The 3-D viewer: view.md
   - Architecture: architecture.md
   - Measured results:
       - Core: benchmarks/core.md
@@ -71,6 +72,7 @@ nav:
       - Robot limits: benchmarks/limits.md
       - Autodiff: benchmarks/autodiff.md
       - Self-collision: benchmarks/collision.md
+      - The viewer: benchmarks/view.md
   - API reference:
       - rtla: reference/rtla.md
       - rtla.arms: reference/rtla.arms.md

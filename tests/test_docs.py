@@ -174,7 +174,9 @@ def test_every_command_has_a_flag_table():
     assert set(table_markers("cli-flags")) == commands
 
 
-@pytest.mark.parametrize("command", ["reach", "pdff", "babble", "evaluate", "predict", "check"])
+@pytest.mark.parametrize(
+    "command", ["reach", "pdff", "babble", "evaluate", "predict", "check", "view"]
+)
 def test_flag_table_matches_the_cli(command):
     rows = marked_table(CLI_DOC.read_text(encoding="utf-8"), f"cli-flags: {command}")
     documented = {table_name(row[0]): row[1] for row in rows}
@@ -346,6 +348,12 @@ def test_predict_json_fields(small_model):
         "animation_gif",
     }
     assert sorted(fields) == sorted(documented_fields("predict.predictions"))
+
+
+def test_view_json_fields():
+    pytest.importorskip("viser")
+    data = run_json("view", "--arm", "planar:0.5,0.3,0.2", "--port", "0", "--stop-after", "0.1")
+    assert sorted(data) == sorted(documented_fields("view"))
 
 
 def test_check_json_fields(tmp_path):

@@ -52,9 +52,9 @@ def view(
     updates: UpdatesOption = PIBBSettings.updates,
     seed: Annotated[int, typer.Option(help="Seed of PI^BB and the refinement.", min=0)] = 0,
     speed: Annotated[float, settings_option(ViewSettings, "speed")] = ViewSettings.speed,
-    export_dir: Annotated[Path, settings_option(ViewSettings, "export_dir", "--export-dir")] = Path(
-        ViewSettings.export_dir
-    ),
+    export_dir: Annotated[
+        str, settings_option(ViewSettings, "export_dir", "--export-dir")
+    ] = ViewSettings.export_dir,
     no_meshes: Annotated[
         bool, typer.Option("--no-meshes", help="Draw a URDF robot as capsules.")
     ] = False,
@@ -93,7 +93,7 @@ def view(
         host=host,
         port=port,
         speed=speed,
-        export_dir=str(export_dir),
+        export_dir=export_dir,
         meshes=not no_meshes,
     )
     session = ReachSession(arm_model, trained, pibb=PIBBSettings(updates=updates), seed=seed)
