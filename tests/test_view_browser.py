@@ -7,6 +7,7 @@ Skipped without viser (the ``view`` extra) or without Debian's ``chromium``.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -173,3 +174,94 @@ def test_cli_bad_input_is_one_line_and_exit_2(args, message):
     process = run_rtla("view", *args, "--stop-after", "0.1")
     assert process.returncode == 2
     assert message in process.stderr and "Traceback" not in process.stderr
+
+
+def test_refine_simulate_and_export_act_on_the_shown_plan(viewer, tmp_path):
+    from dataclasses import replace
+
+    viewer.settings = replace(viewer.settings, export_dir=str(tmp_path / "export"))
+    predicted = viewer.move_goal([0.41, 0.49])
+    refined = viewer.refine()
+    assert refined.source == "refined" and viewer.plan is refined
+    assert refined.cost <= predicted.cost
+    np.testing.assert_allclose(refined.start, predicted.start)
+    written = viewer.export()
+    assert written[0].name == "trajectory.csv" and all(p.is_file() for p in written)
+    table = np.loadtxt(written[0], delimiter=",", skiprows=1)
+    np.testing.assert_allclose(table[-1, 1:4], refined.q[-1])
+    if importlib.util.find_spec("mujoco") is None:
+        return
+    simulated = viewer.simulate()
+    assert simulated.source == "mujoco" and viewer.sim_nodes is not None
+    np.testing.assert_allclose(simulated.theta, refined.theta)
+    wait_until_still(viewer)
+    # the simulated arm, beside the plan, ends where MuJoCo's roll-out ends
+    np.testing.assert_allclose(viewer.sim_nodes.shown_q, simulated.q[-1])
+    np.testing.assert_allclose(viewer.arm_nodes.shown_q, refined.q[-1])
+
+
+def test_babble_layer_replays_stored_reaches(viewer, tmp_path):
+    from rtla.predict import predict_reaches
+    from rtla.view.babble import BabbleLayer, read_store
+
+    out = tmp_path / "babble"
+    process = run_rtla(
+        "babble", "--arm", ARM, "--goals", "8", "--chunk-size", "8", "--updates", "20",
+        "--model", "nearest", "--backend", "serial", "--no-plots", "--out", str(out),
+    )  # fmt: skip
+    assert process.returncode == 0, process.stderr
+    layer = BabbleLayer(viewer, out, n_map=30)
+    solved = read_store(out)
+    assert len(layer.goals) == len(solved) == 8
+    # the error map is the model's one-shot error, as rtla predict computes it
+    reference = predict_reaches(viewer.session.model, layer.map_goals[:, :2])
+    np.testing.assert_allclose(layer.map_error, reference.outcome["distance"])
+    layer.replay_stored(3)
+    wait_until_still(viewer)
+    shown = viewer.session.arm.forward(viewer.arm_nodes.shown_q)
+    np.testing.assert_allclose(shown, solved.final_position[3], atol=1e-9)
+    assert viewer.plan.source == "store"
+
+
+@pytest.fixture(scope="module")
+def learner_viewer():
+    arm = arm_from_spec(ARM)
+    session = ReachSession(arm, pibb=PIBBSettings(updates=40))
+    shown = ReachViewer(session, ViewSettings(port=free_port(), speed=2.0))
+    yield shown
+    shown.close()
+
+
+@needs_chromium
+def test_the_learn_button_in_the_page_learns_the_reach(learner_viewer):
+    """Without a model, a click on Learn in the page runs PI^BB from scratch; the page
+    is shown the mean's reach after every update, then the learnt motion."""
+    viewer = learner_viewer
+    viewer.move_goal([0.3, 0.6])
+    with HeadlessChromium(size=(1024, 700)) as browser:
+        browser.open(viewer.url)
+        browser.wait_quiet(1.0)
+        mark = browser.received_count()
+        clicked = browser.evaluate(
+            "(() => { const b = [...document.querySelectorAll('button')].find("
+            "x => x.textContent.includes('Learn with PI^BB')); if (b) b.click(); return !!b; })()",
+            in_worker=False,
+        )
+        assert clicked
+        deadline = time.monotonic() + 60
+        while (viewer.plan is None or viewer.plan.source != "pibb") and time.monotonic() < deadline:
+            time.sleep(0.2)
+        wait_until_still(viewer)
+        received = browser.received_since(mark)
+    plan = viewer.plan
+    assert plan is not None and plan.source == "pibb" and plan.updates == 40
+    assert plan.success
+    tip, _, _ = displayed_tip(received)
+    assert np.linalg.norm(tip[:2] - [0.3, 0.6]) == pytest.approx(plan.distance_m, abs=1e-5)
+    updates = sum(
+        1
+        for _, messages in received
+        for m in messages
+        if m.get("type") == "GuiUpdateMessage" and "PI^BB update" in str(m.get("updates"))
+    )
+    assert updates >= 10  # the live status line, update after update
