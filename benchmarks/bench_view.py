@@ -171,24 +171,51 @@ def main() -> None:
     report["latency_met"] = report["latency_ms_median"] <= LATENCY_TARGET_MS
     fps = report["playback_fps_server_median"]
     report["fps_met"] = fps is not None and fps >= FPS_TARGET
-    markdown = f"""# Viewer benchmark (`rtla view`)
-
-Machine: {report["machine"]}, rtla {rtla.__version__}; Chromium headless, software WebGL
-(SwiftShader). Load before: `{load_before}`; after: `{load_after}`.
-Written by `benchmarks/bench_view.py`.
-
-Franka Panda, 7 joints, drawn with its URDF meshes ({report["mesh_triangles"]:,} triangles);
-model: {report["model"]}. Viewer start {startup_s:.1f} s (meshes read), page ready
-{page_s:.1f} s.
-
-| measure | value | target | met |
-|---|---|---|---|
-| goal move -> arm starts moving, in the page (median of {args.moves} moves) | {report["latency_ms_median"]:.1f} ms (p90 {report["latency_ms_p90"]:.1f}, max {report["latency_ms_max"]:.1f}) | <= {LATENCY_TARGET_MS:g} ms | {"yes" if report["latency_met"] else "no"} |
-| same interval on the server (move handled -> first pose queued) | {report["server_latency_ms_median"]:.1f} ms | | |
-| playback updates sent by the server per second (median) | {fps if fps is None else f"{fps:.1f}"} | >= {FPS_TARGET:g} | {"yes" if report["fps_met"] else "no"} |
-| playback updates received by the page per second (median) | {report["playback_fps_page_median"]:.1f} | | |
-| displayed tip to goal after the motion (median) | {report["final_distance_mm_median"]:.2f} mm | | |
-"""
+    fps_page = report["playback_fps_page_median"]
+    rows = [
+        (
+            f"goal move -> arm starts moving, in the page (median of {args.moves} moves)",
+            f"{report['latency_ms_median']:.1f} ms (p90 {report['latency_ms_p90']:.1f}, "
+            f"max {report['latency_ms_max']:.1f})",
+            f"<= {LATENCY_TARGET_MS:g} ms",
+            "yes" if report["latency_met"] else "no",
+        ),
+        (
+            "same interval on the server (move handled -> first pose queued)",
+            f"{report['server_latency_ms_median']:.1f} ms",
+            "",
+            "",
+        ),
+        (
+            "playback updates sent by the server per second (median over the moves)",
+            "none" if fps is None else f"{fps:.1f}",
+            f">= {FPS_TARGET:g}",
+            "yes" if report["fps_met"] else "no",
+        ),
+        (
+            "playback updates received by the page per second (median)",
+            "none" if fps_page is None else f"{fps_page:.1f}",
+            "",
+            "",
+        ),
+        (
+            "displayed tip to goal after the motion (median)",
+            f"{report['final_distance_mm_median']:.2f} mm",
+            "",
+            "",
+        ),
+    ]
+    table = "\n".join(f"| {' | '.join(row)} |" for row in rows)
+    markdown = (
+        "# Viewer benchmark (`rtla view`)\n\n"
+        f"Machine: {report['machine']}, rtla {rtla.__version__}; Chromium headless, software "
+        f"WebGL (SwiftShader). Load before: `{load_before}`; after: `{load_after}`. "
+        "Written by `benchmarks/bench_view.py`.\n\n"
+        f"Franka Panda, 7 joints, drawn with its URDF meshes ({report['mesh_triangles']:,} "
+        f"triangles); model: {report['model']}. Viewer start {startup_s:.1f} s (meshes "
+        f"read), page ready {page_s:.1f} s; the player ticks at {settings.fps:g} Hz.\n\n"
+        "| measure | value | target | met |\n|---|---|---|---|\n" + table + "\n"
+    )
     write_report("view", report, markdown)
     print(markdown)
 

@@ -170,6 +170,7 @@ class ReachViewer:
         if simulated is not None and self.sim_nodes is not None:
             tracks.append(Track(self.sim_nodes, simulated.t, simulated.q))
         self.player.play(tracks)
+        self.server.flush()  # the first pose goes out now, not at the end of a window
         self.last_motion_s = time.perf_counter()
         self.plan = plan
         set_path(self.server, "/path", self.session.arm.forward(plan.q))
