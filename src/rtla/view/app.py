@@ -235,7 +235,6 @@ class ReachViewer:
         simulated = self._run("simulating in MuJoCo ...", lambda: self.session.simulate(base))
         if self.sim_nodes is None:
             self.sim_nodes = ArmNodes(self.server, self.body, "/simulated", self.sim_offset)
-            set_path(self.server, "/simulated/goal_path", embed(base.goal)[None].repeat(2, 0))
         self.server.scene.add_icosphere(
             "/simulated/goal",
             radius=self.session.radius,
