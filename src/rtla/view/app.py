@@ -198,6 +198,7 @@ class ReachViewer:
         """Learn the reach to the current goal with PI^BB from scratch, showing the
         mean's reach (its final posture and path) after every update."""
         total = self.session.pibb.updates
+        self.player.stop()
 
         def on_update(update: int, plan: Plan) -> None:
             self.arm_nodes.show(plan.q[-1])

@@ -98,6 +98,11 @@ class Player:
                 track.nodes.show(sample(track.t, track.q, fraction * float(track.t[-1])))
             self.updates_sent += 1
 
+    def stop(self) -> None:
+        """Stop playing (the arm keeps the pose it has)."""
+        with self._lock:
+            self._tracks = []
+
     def replay(self) -> None:
         """Play the last tracks again."""
         tracks = self._tracks or self._parked
