@@ -242,12 +242,7 @@ def test_the_learn_button_in_the_page_learns_the_reach(learner_viewer):
         browser.open(viewer.url)
         browser.wait_quiet(1.0)
         mark = browser.received_count()
-        clicked = browser.evaluate(
-            "(() => { const b = [...document.querySelectorAll('button')].find("
-            "x => x.textContent.includes('Learn with PI^BB')); if (b) b.click(); return !!b; })()",
-            in_worker=False,
-        )
-        assert clicked
+        browser.click_button("Learn with PI^BB")
         deadline = time.monotonic() + 60
         while (viewer.plan is None or viewer.plan.source != "pibb") and time.monotonic() < deadline:
             time.sleep(0.2)

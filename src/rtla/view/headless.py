@@ -284,6 +284,20 @@ class HeadlessChromium:
             for e in entries
         ]
 
+    def click_button(self, label: str, timeout: float = 60.0) -> None:
+        """Click the page's button whose text contains ``label`` (waiting for the GUI
+        to be drawn)."""
+        script = (
+            "(() => { const b = [...document.querySelectorAll('button')].find("
+            f"x => x.textContent.includes({json.dumps(label)}));"
+            " if (b) b.click(); return !!b; })()"
+        )
+        deadline = time.monotonic() + timeout
+        while not self.evaluate(script, in_worker=False):
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"no button {label!r} in the page")
+            time.sleep(0.2)
+
     def dismiss_notifications(self) -> int:
         """Close the page's notifications (viser's note on software WebGL); how many."""
         script = (
