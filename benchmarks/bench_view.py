@@ -9,7 +9,10 @@ one of the learnt goals) and the page's own clock times the move against the fir
 pose of an arm link it receives (the arm starting its motion). The server's side of
 the same interval (message handled -> first pose queued) is reported too, and the
 playback rate: pose updates the server sent per second while a motion played, and
-updates the page received per second.
+updates the page received per second. The software-rendering browser takes much of
+this machine's two cores, so the moves are repeated with a client that speaks viser's
+protocol but draws nothing (the server's own rate), and the server's capacity (poses
+sent back to back) is measured last.
 
 Run from the repository root::
 
@@ -89,7 +92,13 @@ def main() -> None:
     args = parser.parse_args()
 
     from rtla.view.app import ReachViewer
-    from rtla.view.headless import HeadlessChromium, find_chromium, free_port, goal_move_message
+    from rtla.view.headless import (
+        HeadlessChromium,
+        ProtocolClient,
+        find_chromium,
+        free_port,
+        goal_move_message,
+    )
     from rtla.view.session import ReachSession
     from rtla.view.settings import ViewSettings
 
@@ -139,6 +148,32 @@ def main() -> None:
                 viewer.move_goal(known[0])
                 time.sleep(3.0)
                 page.screenshot(args.screenshot)
+        # The server alone: a client that speaks the protocol but renders nothing (the
+        # headless browser's software WebGL takes most of this machine's two cores).
+        client = ProtocolClient(viewer.url)
+        time.sleep(3.0)
+        bare_rates, bare_latency = [], []
+        for move in range(args.moves):
+            goal = known[move % len(known)] + rng.normal(scale=0.003, size=3)
+            sent_s, mark = client.send(goal_move_message(goal))
+            time.sleep(0.15)
+            updates_before, clock = viewer.player.updates_sent, time.perf_counter()
+            while viewer.player.playing:
+                time.sleep(0.02)
+            played_s = time.perf_counter() - clock
+            if played_s > 0.2:
+                bare_rates.append((viewer.player.updates_sent - updates_before) / played_s)
+            time.sleep(0.3)
+            first = first_arm_pose_ms(client.received_since(mark))
+            if first is not None:
+                bare_latency.append(1000 * (first - sent_s))
+        client.close()
+        # Capacity: configurations posed and sent back to back (no tick schedule).
+        configurations = np.random.default_rng(2).uniform(-1, 1, (300, model.arm.n_joints))
+        clock = time.perf_counter()
+        for q in configurations:
+            viewer.arm_nodes.show(q)
+        capacity = len(configurations) / (time.perf_counter() - clock)
     finally:
         viewer.close()
     load_after = load()
@@ -164,13 +199,22 @@ def main() -> None:
         "playback_fps_server_median": float(np.median(sent_rates)) if sent_rates else None,
         "playback_fps_page_median": float(np.median(page_rates)) if page_rates else None,
         "player_fps_setting": settings.fps,
+        "playback_fps_server_median_no_browser": float(np.median(bare_rates))
+        if bare_rates
+        else None,
+        "latency_ms_median_protocol_client": float(np.median(bare_latency))
+        if bare_latency
+        else None,
+        "pose_updates_per_s_capacity": capacity,
         "final_distance_mm_median": 1000 * float(np.median(distances)),
         "latency_target_ms": LATENCY_TARGET_MS,
         "fps_target": FPS_TARGET,
     }
     report["latency_met"] = report["latency_ms_median"] <= LATENCY_TARGET_MS
     fps = report["playback_fps_server_median"]
+    bare = report["playback_fps_server_median_no_browser"]
     report["fps_met"] = fps is not None and fps >= FPS_TARGET
+    report["fps_met_no_browser"] = bare is not None and bare >= FPS_TARGET
     fps_page = report["playback_fps_page_median"]
     rows = [
         (
@@ -191,6 +235,24 @@ def main() -> None:
             "none" if fps is None else f"{fps:.1f}",
             f">= {FPS_TARGET:g}",
             "yes" if report["fps_met"] else "no",
+        ),
+        (
+            "the same with a client that renders nothing (no browser on this machine)",
+            "none" if bare is None else f"{bare:.1f}",
+            f">= {FPS_TARGET:g}",
+            "yes" if report["fps_met_no_browser"] else "no",
+        ),
+        (
+            "goal move -> first arm pose at that client (median)",
+            f"{report['latency_ms_median_protocol_client']:.1f} ms",
+            "",
+            "",
+        ),
+        (
+            "pose updates the server can send back to back (7 frames + base)",
+            f"{capacity:.0f} per s",
+            "",
+            "",
         ),
         (
             "playback updates received by the page per second (median)",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -224,3 +226,43 @@ def test_babble_colours_and_picking():
     assert index == 1 and gap == pytest.approx(0.0, abs=1e-12)
     index, gap = nearest_to_ray(points, [0.1, 0.0, 5.0], [0.0, 0.0, -1.0])  # beside (0,0,1)
     assert index == 2 and gap == pytest.approx(0.1)
+
+
+class RecordingNodes:
+    """Stands in for scene nodes: poses are the configurations themselves."""
+
+    def __init__(self) -> None:
+        self.shown: list[np.ndarray] = []
+
+    def poses(self, q):
+        q = np.asarray(q, dtype=float)
+        return q[..., None, :], q[..., None, :]
+
+    def show(self, q, poses=None):
+        self.shown.append(np.asarray(q, dtype=float).copy())
+
+
+def test_player_plays_the_motion_forward_and_ends_on_its_last_sample():
+    from rtla.view.player import Player, Track
+
+    t = np.linspace(0.0, 0.3, 16)
+    q = np.stack([np.sin(t), t**2], axis=-1)
+    nodes = RecordingNodes()
+    player = Player(fps=60.0, speed=1.0)
+    try:
+        player.play([Track(nodes, t, q)])
+        deadline = time.monotonic() + 10.0
+        while player.playing and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.1)
+    finally:
+        player.close()
+    shown = np.array(nodes.shown)
+    np.testing.assert_allclose(shown[0], q[0])
+    np.testing.assert_allclose(shown[-1], q[-1])
+    assert len(shown) >= 3 and player.updates_sent == len(shown)
+    assert np.all(np.diff(shown[:, 1]) >= 0)  # t**2 grows: the motion only goes forward
+    # every pose shown lies on the trajectory (q2 = q1's time squared, interpolated)
+    np.testing.assert_allclose(
+        shown[:, 1], np.interp(np.arcsin(shown[:, 0]), t, q[:, 1]), atol=2e-3
+    )

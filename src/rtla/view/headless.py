@@ -334,6 +334,61 @@ class HeadlessChromium:
         self.close()
 
 
+class ProtocolClient:
+    """A viewer client without a browser: viser's websocket protocol, spoken directly.
+
+    It connects as the page's worker does (same subprotocol), receives every frame in
+    a background thread with its arrival time (``time.perf_counter()``), and sends
+    goal moves. It draws nothing, so it measures the server alone.
+
+    Parameters
+    ----------
+    url
+        The viewer's page (``http://HOST:PORT/``).
+    """
+
+    def __init__(self, url: str) -> None:
+        import threading
+
+        import viser
+        from websockets.sync.client import connect
+        from websockets.typing import Subprotocol
+
+        address = url.replace("http://", "ws://", 1)
+        self._socket = connect(
+            address,
+            subprotocols=[Subprotocol(f"viser-v{viser.__version__}")],
+            max_size=None,
+        )
+        self.received: list[tuple[float, bytes]] = []
+        self._thread = threading.Thread(target=self._receive, daemon=True)
+        self._thread.start()
+
+    def _receive(self) -> None:
+        with contextlib.suppress(Exception):
+            while True:
+                payload = self._socket.recv()
+                if isinstance(payload, bytes):
+                    self.received.append((time.perf_counter(), payload))
+
+    def send(self, payload: bytes) -> tuple[float, int]:
+        """Send ``payload``; (``perf_counter`` time, mark of the frames received so far)."""
+        mark = len(self.received)
+        sent = time.perf_counter()
+        self._socket.send(payload)
+        return sent, mark
+
+    def received_since(self, mark: int) -> list[tuple[float, list]]:
+        """Arrival times (s) and decoded messages of the frames after ``mark``."""
+        return [(t, decode_frame(payload)) for t, payload in self.received[mark:]]
+
+    def close(self) -> None:
+        """Close the connection."""
+        with contextlib.suppress(Exception):
+            self._socket.close()
+        self._thread.join(timeout=5.0)
+
+
 def free_port() -> int:
     """A TCP port free on 127.0.0.1 now."""
     import socket
@@ -347,6 +402,7 @@ __all__ = [
     "CHROMIUM_NAMES",
     "PAGE_HOOK",
     "HeadlessChromium",
+    "ProtocolClient",
     "decode_frame",
     "find_chromium",
     "free_port",

@@ -3,10 +3,11 @@
 A :class:`Player` plays one or more tracks (an :class:`~rtla.view.scene.ArmNodes` and
 its trajectory ``t``, ``q``) at ``speed`` times real time, sending a pose update per
 tick at up to ``fps`` ticks per second, with q interpolated linearly between the
-trajectory's samples. :meth:`Player.play` shows the first sample at once, in the
-caller's thread (a goal move sees the arm react without waiting for a tick), then the
-thread takes over. It counts the updates it sends (:attr:`Player.updates_sent`) so
-the frame rate can be measured.
+trajectory's samples (the poses of a fine grid of times are computed once per
+motion, in one batched call, so a tick only sends them). :meth:`Player.play` shows the
+first sample at once, in the caller's thread (a goal move sees the arm react without
+waiting for a tick), then the thread takes over. It counts the updates it sends
+(:attr:`Player.updates_sent`) so the frame rate can be measured.
 """
 
 from __future__ import annotations
@@ -21,15 +22,6 @@ import numpy as np
 from rtla.view.scene import ArmNodes
 
 
-def sample(t: np.ndarray, q: np.ndarray, time_s: float) -> np.ndarray:
-    """``q`` ``(M + 1, N)`` at ``time_s``, linearly interpolated (held past the end)."""
-    time_s = float(np.clip(time_s, t[0], t[-1]))
-    k = int(np.clip(np.searchsorted(t, time_s, side="right") - 1, 0, len(t) - 2))
-    span = t[k + 1] - t[k]
-    weight = 0.0 if span <= 0 else (time_s - t[k]) / span
-    return (1.0 - weight) * q[k] + weight * q[k + 1]
-
-
 @dataclass(frozen=True, eq=False)
 class Track:
     """One arm and the trajectory it plays."""
@@ -37,6 +29,23 @@ class Track:
     nodes: ArmNodes
     t: np.ndarray
     q: np.ndarray
+
+
+class _Posed:
+    """A track's poses on a fine time grid, computed once (one batched call) so that
+    a tick only sends them."""
+
+    def __init__(self, track: Track, density: int = 4) -> None:
+        self.track = track
+        t, q = np.asarray(track.t, dtype=float), np.asarray(track.q, dtype=float)
+        self.duration = float(t[-1])
+        self.times = np.linspace(t[0], t[-1], max(2, density * len(t)))
+        self.q = np.stack([np.interp(self.times, t, q[:, n]) for n in range(q.shape[1])], -1)
+        self.positions, self.wxyz = track.nodes.poses(self.q)
+
+    def show(self, time_s: float) -> None:
+        k = int(np.clip(np.searchsorted(self.times, time_s), 0, len(self.times) - 1))
+        self.track.nodes.show(self.q[k], (self.positions[k], self.wxyz[k]))
 
 
 class Player:
@@ -57,8 +66,8 @@ class Player:
         self.speed = speed
         self.loop = loop
         self.updates_sent = 0
-        self._tracks: list[Track] = []
-        self._parked: list[Track] = []
+        self._tracks: list[_Posed] = []
+        self._parked: list[_Posed] = []
         self._started = 0.0
         self._wake = threading.Event()
         self._lock = threading.Lock()
@@ -73,7 +82,7 @@ class Player:
             return bool(self._tracks) and self._elapsed() < self._end()
 
     def _end(self) -> float:
-        return max((float(track.t[-1]) for track in self._tracks), default=0.0)
+        return max((track.duration for track in self._tracks), default=0.0)
 
     def _elapsed(self) -> float:
         return (time.perf_counter() - self._started) * self.speed
@@ -81,12 +90,14 @@ class Player:
     def play(self, tracks: Sequence[Track]) -> None:
         """Play ``tracks`` from their start (replacing what was playing)."""
         with self._lock:
-            self._tracks = list(tracks)
-            self._parked = list(tracks)
-            self._started = time.perf_counter()
-            for track in self._tracks:
+            for track in tracks:  # the first pose at once, the grid after
                 track.nodes.show(track.q[0])
+            self._started = time.perf_counter()
             self.updates_sent += 1
+        posed = [_Posed(track) for track in tracks]
+        with self._lock:
+            self._tracks = posed
+            self._parked = list(posed)
         self._wake.set()
 
     def show_at(self, fraction: float) -> None:
@@ -95,7 +106,7 @@ class Player:
             tracks = self._tracks or self._parked
             self._tracks, self._parked = [], tracks
             for track in tracks:
-                track.nodes.show(sample(track.t, track.q, fraction * float(track.t[-1])))
+                track.show(fraction * track.duration)
             self.updates_sent += 1
 
     def stop(self) -> None:
@@ -105,9 +116,12 @@ class Player:
 
     def replay(self) -> None:
         """Play the last tracks again."""
-        tracks = self._tracks or self._parked
-        if tracks:
-            self.play(tracks)
+        with self._lock:
+            tracks = self._tracks or self._parked
+            if tracks:
+                self._tracks = list(tracks)
+                self._started = time.perf_counter()
+        self._wake.set()
 
     def _tick(self) -> bool:
         """Send one update; whether the motion goes on."""
@@ -116,7 +130,7 @@ class Player:
                 return False
             elapsed = self._elapsed()
             for track in self._tracks:
-                track.nodes.show(sample(track.t, track.q, elapsed))
+                track.show(elapsed)
             self.updates_sent += 1
             if elapsed < self._end():
                 return True
@@ -147,4 +161,4 @@ class Player:
         self._thread.join(timeout=2.0)
 
 
-__all__ = ["Player", "Track", "sample"]
+__all__ = ["Player", "Track"]

@@ -62,14 +62,20 @@ class ArmNodes:
         #: The configuration shown last, ``(N,)`` (``None`` before the first).
         self.shown_q: np.ndarray | None = None
 
-    def show(self, q: np.ndarray) -> None:
-        """Pose every frame for the configuration ``q`` ``(N,)`` (one atomic update)."""
+    def poses(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Positions ``(..., F, 3)`` and quaternions ``(..., F, 4)`` of every frame for
+        configurations ``q`` ``(..., N)`` (a whole trajectory in one call)."""
+        return position_wxyz(self.body.frames(np.asarray(q, dtype=float)))
+
+    def show(self, q: np.ndarray, poses: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+        """Pose every moving frame for the configuration ``q`` ``(N,)`` in one atomic
+        update (``poses``: its :meth:`poses`, when computed already)."""
         q = np.asarray(q, dtype=float)
-        positions, quaternions = position_wxyz(self.body.frames(q))
+        positions, quaternions = self.poses(q) if poses is None else poses
         with self.server.atomic():
-            for node, position, wxyz in zip(self.frames, positions, quaternions, strict=True):
-                node.position = position
-                node.wxyz = wxyz
+            for k in range(1, len(self.frames)):  # frame 0 is W: it never moves
+                self.frames[k].position = positions[k]
+                self.frames[k].wxyz = quaternions[k]
         self.shown_q = q.copy()
 
     def set_visible(self, visible: bool) -> None:
@@ -94,6 +100,7 @@ def add_goal(server: Any, arm: Arm, goal: Any, radius: float) -> Any:
         scale=size,
         disable_rotations=True,
         active_axes=(True, True, not planar),
+        depth_test=False,  # drawn over the arm: the goal can always be grabbed
         position=embed(goal),
     )
     dot = max(0.006, 0.015 * float(arm.reach))
