@@ -17,8 +17,9 @@ viser server.
   scene, the GUI and the playback thread;
 * :mod:`rtla.view.app` -- :class:`~rtla.view.app.ReachViewer`, all of it together;
 * :mod:`rtla.view.babble` -- a babbling store's goals and a model's error map;
-* :mod:`rtla.view.headless` -- a headless Chromium and a protocol-level client that
-  drive a running viewer (tests, benchmark, screenshots).
+* :mod:`rtla.view.headless` -- a headless Chromium that drives a running viewer
+  through its page (tests, benchmark, screenshots);
+* :mod:`rtla.view.wire` -- viser's websocket protocol without a browser.
 """
 
 from __future__ import annotations

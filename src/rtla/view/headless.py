@@ -9,9 +9,8 @@ and the page can send a message on the viewer's own connection. So a test moves 
 goal *through the page* (the same message viser's gizmo sends when dragged), reads
 what the page received, and takes a screenshot of what it rendered.
 
-:func:`decode_frame` reads viser's wire format (a zstd-compressed msgpack header and
-raw buffers); :func:`goal_move_message` encodes a gizmo move. Used by the browser test,
-``benchmarks/bench_view.py`` and the README's screenshot.
+The wire format is :mod:`rtla.view.wire` (its names are re-exported here). Used by the
+browser test, ``benchmarks/bench_view.py`` and the README's screenshot.
 """
 
 from __future__ import annotations
@@ -28,7 +27,7 @@ import urllib.request
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from rtla.view.wire import ProtocolClient, decode_frame, goal_move_message, node_positions
 
 #: Executable names of Chromium looked for on PATH.
 CHROMIUM_NAMES = ("chromium", "chromium-browser", "google-chrome", "chrome")
@@ -91,40 +90,6 @@ def find_chromium() -> str | None:
         if path:
             return path
     return None
-
-
-def decode_frame(payload: bytes) -> list[dict[str, Any]]:
-    """The messages of one server-to-client websocket frame of viser."""
-    import msgspec
-    import zstandard
-
-    size = int.from_bytes(payload[:8], "little")
-    compressed = int.from_bytes(payload[8:16], "little")
-    inner = zstandard.ZstdDecompressor().decompress(payload[16 : 16 + compressed], size)
-    return list(msgspec.msgpack.decode(inner)["messages"])
-
-
-def goal_move_message(position: Any, name: str = "/goal") -> bytes:
-    """The bytes viser's page sends when its gizmo ``name`` is dragged to ``position``."""
-    import msgspec
-
-    x, y, z = (float(v) for v in np.asarray(position, dtype=float).reshape(3))
-    return msgspec.msgpack.encode(
-        {
-            "type": "TransformControlsUpdateMessage",
-            "name": name,
-            "wxyz": (1.0, 0.0, 0.0, 0.0),
-            "position": (x, y, z),
-            "owner": "",
-        }
-    )
-
-
-def node_positions(messages: list[dict[str, Any]]) -> dict[str, tuple[float, ...]]:
-    """The last position sent for each scene node in ``messages``."""
-    return {
-        m["name"]: tuple(m["position"]) for m in messages if m.get("type") == "SetPositionMessage"
-    }
 
 
 class HeadlessChromium:
@@ -332,61 +297,6 @@ class HeadlessChromium:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-class ProtocolClient:
-    """A viewer client without a browser: viser's websocket protocol, spoken directly.
-
-    It connects as the page's worker does (same subprotocol), receives every frame in
-    a background thread with its arrival time (``time.perf_counter()``), and sends
-    goal moves. It draws nothing, so it measures the server alone.
-
-    Parameters
-    ----------
-    url
-        The viewer's page (``http://HOST:PORT/``).
-    """
-
-    def __init__(self, url: str) -> None:
-        import threading
-
-        import viser
-        from websockets.sync.client import connect
-        from websockets.typing import Subprotocol
-
-        address = url.replace("http://", "ws://", 1)
-        self._socket = connect(
-            address,
-            subprotocols=[Subprotocol(f"viser-v{viser.__version__}")],
-            max_size=None,
-        )
-        self.received: list[tuple[float, bytes]] = []
-        self._thread = threading.Thread(target=self._receive, daemon=True)
-        self._thread.start()
-
-    def _receive(self) -> None:
-        with contextlib.suppress(Exception):
-            while True:
-                payload = self._socket.recv()
-                if isinstance(payload, bytes):
-                    self.received.append((time.perf_counter(), payload))
-
-    def send(self, payload: bytes) -> tuple[float, int]:
-        """Send ``payload``; (``perf_counter`` time, mark of the frames received so far)."""
-        mark = len(self.received)
-        sent = time.perf_counter()
-        self._socket.send(payload)
-        return sent, mark
-
-    def received_since(self, mark: int) -> list[tuple[float, list]]:
-        """Arrival times (s) and decoded messages of the frames after ``mark``."""
-        return [(t, decode_frame(payload)) for t, payload in self.received[mark:]]
-
-    def close(self) -> None:
-        """Close the connection."""
-        with contextlib.suppress(Exception):
-            self._socket.close()
-        self._thread.join(timeout=5.0)
 
 
 def free_port() -> int:
