@@ -58,6 +58,7 @@ nav:
   - Dynamics: dynamics.md
   - Robot output: robot.md
   - Self-collision: collision.md
+  - The 3-D viewer: view.md
   - Architecture: architecture.md
   - Reliability: reliability.md
   - Measured results:
@@ -73,6 +74,7 @@ nav:
       - Autodiff: benchmarks/autodiff.md
       - Self-collision: benchmarks/collision.md
       - Faults: benchmarks/faults.md
+      - The viewer: benchmarks/view.md
   - API reference:
       - rtla: reference/rtla.md
       - rtla.arms: reference/rtla.arms.md
