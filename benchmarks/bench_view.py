@@ -249,7 +249,7 @@ def main() -> None:
             "",
         ),
         (
-            "pose updates the server can send back to back (7 frames + base)",
+            "pose updates the server can send back to back (7 moving frames, posed per call)",
             f"{capacity:.0f} per s",
             "",
             "",
