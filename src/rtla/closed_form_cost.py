@@ -11,8 +11,10 @@ roll-out is the kinematic closed form.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 
@@ -149,78 +151,55 @@ class ClosedFormCost:
         """
         n, dim = self.n_joints, arm.dim
         lead = thetas.shape[:-2]
-        total = int(np.prod(lead, dtype=int))
+        total = math.prod(lead)
         swapped = thetas.swapaxes(-1, -2)
         if swapped.flags.c_contiguous and not thetas.flags.c_contiguous:
             # joint-major memory (e.g. PI^BB samples): use it as is, no copy
             flat = swapped.reshape(total, thetas.shape[-2] * n)
-            fused, limit_matrix = self.matrix_joint_major, self.position_matrix_joint_major
             layout = 1
         else:
             flat = thetas.reshape(total, thetas.shape[-2] * n)
-            fused, limit_matrix = self.matrix, self.position_matrix
             layout = 0
-        kinetic = [
-            (matrices[layout], self.kinetic_bounds[kind])
-            for kind, matrices in self.kinetic_matrices.items()
-        ]
-        acceleration_rows = slice(n, n + self.n_basis * n)
-        rest_rows = slice(n + self.n_basis * n, None)
-        starts = np.broadcast_to(start, (*lead, n)).reshape(total, n)
-        goals = np.broadcast_to(goal, (*lead, dim)).reshape(total, dim)
-        final_q = np.empty((total, n))
-        final_position = np.empty((total, dim))
-        squared = np.empty(total)
-        comfort = np.empty(total)
-        acceleration = np.empty(total)
-        limits = np.zeros(total)
-        rest = np.zeros(total)
-        collision = np.zeros(total)
-        for first in range(0, total, BLOCK):
-            block = slice(first, min(first + BLOCK, total))
-            rows = fused.T @ flat[block].T  # (n + BN [+ n], b)
-            if self.weights.rest_weight > 0:
-                rest[block] = np.square(rows[rest_rows]).sum(axis=0)
-                accelerations = rows[acceleration_rows]
-            else:
-                accelerations = rows[n:]
-            np.square(accelerations, out=accelerations)
-            acceleration[block] = accelerations.sum(axis=0)
-            q_rows = rows[:n]
-            q_rows += starts[block].T
-            final_q[block] = q_rows.T
-            comfort[block] = np.abs(q_rows).max(axis=0)
-            if limit_matrix is not None:
-                limits[block] = self._limit_rows(limit_matrix, flat[block], starts[block])
-            if self.path_cost is not None:
-                positions = self.rollout.position_matrix  # (M + 1, B)
-                theta_rows = flat[block].reshape(-1, self.n_basis, n)
-                if layout == 1:
-                    theta_rows = flat[block].reshape(-1, n, self.n_basis).swapaxes(1, 2)
-                path = np.einsum("kb,sbn->skn", positions, theta_rows) + starts[block][:, None]
-                collision[block] = self.path_cost(path)
-            for matrix, bound in kinetic:
-                values = (matrix.T @ flat[block].T).reshape(-1, n, block.stop - block.start)
-                peak = np.abs(values).max(axis=0)  # (N, b)
-                excess = np.maximum(peak / bound[:, None] - 1.0, 0.0)
-                limits[block] += np.square(excess).sum(axis=0)
-            position_rows = arm.forward_columns(q_rows)  # (p, b)
-            final_position[block] = position_rows.T
-            goal_rows = goals[block]
-            distance = (position_rows[0] - goal_rows[:, 0]) ** 2
-            for axis in range(1, dim):
-                distance += (position_rows[axis] - goal_rows[:, axis]) ** 2
-            squared[block] = distance
+        if total <= BLOCK:
+            # One block (e.g. one PI^BB update): start and goal broadcast inside the
+            # block's arithmetic instead of being copied out to one row per sample.
+            terms = self._block(arm, flat, layout, lead, start, goal)
+            final_q, final_position, squared, comfort, acceleration = terms[:5]
+            limits, collision, rest = terms[5:]
+        else:
+            starts = np.broadcast_to(start, (*lead, n)).reshape(total, n)
+            goals = np.broadcast_to(goal, (*lead, dim)).reshape(total, dim)
+            final_q = np.empty((total, n))
+            final_position = np.empty((total, dim))
+            squared, comfort, acceleration = np.empty(total), np.empty(total), np.empty(total)
+            limits, collision, rest = np.zeros(total), np.zeros(total), np.zeros(total)
+            for first in range(0, total, BLOCK):
+                block = slice(first, min(first + BLOCK, total))
+                size = block.stop - block.start
+                terms = self._block(arm, flat[block], layout, (size,), starts[block], goals[block])
+                final_q[block], final_position[block] = terms[0], terms[1]
+                squared[block], comfort[block], acceleration[block] = terms[2:5]
+                for whole, part in zip((limits, collision, rest), terms[5:], strict=True):
+                    if part is not None:
+                        whole[block] = part
         weights = self.weights
         comfort *= weights.comfort_weight
-        limits *= weights.limit_weight
-        limits += collision
         reach = weights.reach_weight * squared
+        total_cost = reach + comfort + acceleration
+        if limits is None and collision is None:
+            limits = np.zeros(total)  # no limit term: adding it would add exact zeros
+        else:
+            limits = np.zeros(total) if limits is None else limits
+            limits *= weights.limit_weight
+            if collision is not None:
+                limits += collision
+            total_cost += limits
+        if rest is None:
+            rest = np.zeros(total)
+        elif self.weights.rest_weight > 0:
+            total_cost += rest
         # one theta: numpy scalars (np.float64, a float), as numpy's own reductions give
         shaped = (lambda a: a.reshape(lead)) if lead else (lambda a: a[0])
-        total_cost = reach + comfort + acceleration + limits
-        if self.weights.rest_weight > 0:
-            total_cost += rest
         return {
             "cost": shaped(total_cost),
             "rest": shaped(rest),
@@ -232,6 +211,83 @@ class ClosedFormCost:
             "final_configuration": final_q.reshape(*lead, n),
             "final_position": final_position.reshape(*lead, dim),
         }
+
+    def _block(
+        self,
+        arm: Arm,
+        flat: np.ndarray,
+        layout: int,
+        lead: tuple[int, ...],
+        start: np.ndarray,
+        goal: np.ndarray,
+    ) -> tuple[Any, ...]:
+        """The raw terms of one block of ``b`` samples ``flat`` ``(b, BN)`` (samples of
+        shape ``lead``; ``start`` and ``goal`` broadcast to ``(*lead, n)`` and
+        ``(*lead, p)``): final configurations ``(b, n)`` and positions ``(b, p)``, the
+        squared distances, the comfort angle, the acceleration cost, the limit terms
+        without k_L (``None`` without limits) and the rest term (``None`` without it)."""
+        n, size = self.n_joints, flat.shape[0]
+        fused = self.matrix_joint_major if layout else self.matrix
+        rows = fused.T @ flat.T  # (n + BN [+ n], b)
+        rest = None
+        if self.weights.rest_weight > 0:
+            rest = np.square(rows[n + self.n_basis * n :]).sum(axis=0)
+            accelerations = rows[n : n + self.n_basis * n]
+        else:
+            accelerations = rows[n:]
+        np.square(accelerations, out=accelerations)
+        acceleration = accelerations.sum(axis=0)
+        q_rows = rows[:n]
+        q_by_sample = q_rows.reshape(n, *lead)  # a view: q_rows is contiguous
+        pad = len(lead) + 1 - start.ndim  # align start's batch axes with the samples'
+        aligned = start.reshape((1,) * pad + start.shape)
+        q_by_sample += aligned.transpose(-1, *range(aligned.ndim - 1))  # (n, *batch)
+        final_q = q_rows.T.copy()
+        comfort = np.abs(q_rows).max(axis=0)
+        limits = collision = None
+        if self.position_limits is not None or self.kinetic_bounds or self.path_cost is not None:
+            starts = np.broadcast_to(start, (*lead, n)).reshape(size, n)
+            limits, collision = self._path_terms(flat, layout, starts)
+        position_rows = arm.forward_columns(q_rows)  # (p, b)
+        final_position = position_rows.T.copy()
+        squared = (position_rows[0].reshape(lead) - goal[..., 0]) ** 2
+        for axis in range(1, arm.dim):
+            squared += (position_rows[axis].reshape(lead) - goal[..., axis]) ** 2
+        return (
+            final_q,
+            final_position,
+            squared.reshape(size),
+            comfort,
+            acceleration,
+            limits,
+            collision,
+            rest,
+        )
+
+    def _path_terms(
+        self, flat: np.ndarray, layout: int, starts: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """The position- and kinetic-limit terms (without k_L) and the collision term
+        (``None`` without one) along the whole movement of one block, each ``(b,)``."""
+        n, size = self.n_joints, flat.shape[0]
+        limits = np.zeros(size)
+        limit_matrix = self.position_matrix_joint_major if layout else self.position_matrix
+        if limit_matrix is not None:
+            limits = self._limit_rows(limit_matrix, flat, starts)
+        for kind, matrices in self.kinetic_matrices.items():
+            bound = self.kinetic_bounds[kind]
+            values = (matrices[layout].T @ flat.T).reshape(-1, n, size)
+            peak = np.abs(values).max(axis=0)  # (N, b)
+            excess = np.maximum(peak / bound[:, None] - 1.0, 0.0)
+            limits += np.square(excess).sum(axis=0)
+        if self.path_cost is not None:
+            positions = self.rollout.position_matrix  # (M + 1, B)
+            theta_rows = flat.reshape(-1, self.n_basis, n)
+            if layout == 1:
+                theta_rows = flat.reshape(-1, n, self.n_basis).swapaxes(1, 2)
+            path = np.einsum("kb,sbn->skn", positions, theta_rows) + starts[:, None]
+            return limits, self.path_cost(path)
+        return limits, None
 
     def _limit_rows(self, matrix: np.ndarray, flat: np.ndarray, starts: np.ndarray) -> np.ndarray:
         """``sum_n v_n^2`` (no k_L) for one block of samples, ``(b,)``."""

@@ -335,21 +335,24 @@ class PIBB:
             raise ValueError("costs must be finite")
         if keep is not None:
             keep = np.asarray(keep, dtype=bool)
-            index, offsets, costs = index[keep], offsets[keep], costs[keep]
+            if not keep.all():  # no fancy-indexed copies when every asked task is kept
+                index, offsets, costs = index[keep], offsets[keep], costs[keep]
         if index.size == 0:
             return
+        # Every task asked and kept: a slice, so no fancy-indexed copy of mean/covariance.
+        where = slice(None) if index.size == self.n_tasks else index
         weights = cost_weights(costs, self.settings.eliteness)
-        self._mean[index] += np.einsum("gk,gkqi->gqi", weights, offsets)
+        self._mean[where] += np.einsum("gk,gkqi->gqi", weights, offsets)
         mode = self.settings.covariance
         if mode == "adapt":
             if self._diagonal:
                 updated = np.einsum("gk,gkqi->gqi", weights, offsets**2)
             else:
                 updated = np.einsum("gk,gkqi,gkqj->gqij", weights, offsets, offsets)
-            self._set_covariance(updated, index)
+            self._set_covariance(updated, where)
         elif mode == "decay":
-            self._set_covariance(self._covariance[index] * self.settings.decay, index)
-        self.updates_done[index] += 1
+            self._set_covariance(self._covariance[where] * self.settings.decay, where)
+        self.updates_done[where] += 1
 
     def stop(self, mask: np.ndarray) -> None:
         """Deactivate tasks (boolean mask or indices over all G tasks)."""

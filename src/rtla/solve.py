@@ -144,51 +144,59 @@ def solve(
     theta_out = initial_theta.copy()
     plateau = settings.plateau_updates
 
+    sub, running = batch, n_tasks  # the running tasks' view, rebuilt when one stops
     for update in range(records):
-        index = np.flatnonzero(optimiser.active)
-        if index.size == 0:
-            break
-        sub = batch.subset(index)
-        exploration = optimiser.exploration()[index]
+        if running == n_tasks:
+            index: Any = np.arange(n_tasks)
+            where: Any = slice(None)  # every task runs: slices, no fancy-indexed copies
+        else:
+            index = where = np.flatnonzero(optimiser.active)
+            if index.size == 0:
+                break
+            if index.size != sub.task_shape[0]:
+                sub = batch.subset(index)
+        exploration = optimiser.exploration()[where]
         if update < settings.updates:
             samples = optimiser.ask()
             evaluated = samples
             if not settings.include_mean:
-                mean = optimiser.task_means(index)[:, None]
+                mean = optimiser.task_means(where)[:, None]
                 evaluated = np.concatenate([mean, samples], axis=1)
             outcome = sub.evaluate(evaluated)
-            mean_outcome = {key: value[:, 0] for key, value in outcome.items()}
-            rollouts[index] += evaluated.shape[1]
+            mean_cost, mean_distance = outcome["cost"][:, 0], outcome["distance"][:, 0]
+            rollouts[where] += evaluated.shape[1]
         else:
-            mean_theta = optimiser.task_means(index)
-            mean_outcome = sub.evaluate(mean_theta)
-            rollouts[index] += 1
-        history["cost"][update, index] = mean_outcome["cost"]
-        history["distance_m"][update, index] = mean_outcome["distance"]
-        history["exploration"][update, index] = exploration
-        history["rollouts"][update, index] = rollouts[index]
-        last_record[index] = update
+            outcome = sub.evaluate(optimiser.task_means(where)[:, None])
+            mean_cost, mean_distance = outcome["cost"][:, 0], outcome["distance"][:, 0]
+            rollouts[where] += 1
+        history["cost"][update, where] = mean_cost
+        history["distance_m"][update, where] = mean_distance
+        history["exploration"][update, where] = exploration
+        history["rollouts"][update, where] = rollouts[where]
+        last_record[where] = update
 
         finished = np.full(index.size, update >= settings.updates)
         if settings.stop_on_success:
-            finished |= mean_outcome["distance"] < task.radius
+            finished |= mean_distance < task.radius
         if plateau and update >= plateau:
-            before = history["cost"][update - plateau, index]
-            now = mean_outcome["cost"]
-            finished |= (before - now) <= settings.plateau_tolerance * np.abs(before)
-        done = index[finished]
-        if done.size:
+            before = history["cost"][update - plateau, where]
+            finished |= (before - mean_cost) <= settings.plateau_tolerance * np.abs(before)
+        if finished.any():
+            done = index[finished]
             theta_out[done] = optimiser.task_means(done)
-            for key in final:
-                final[key][done] = mean_outcome[key][finished]
+            final["cost"][done] = mean_cost[finished]
+            final["distance"][done] = mean_distance[finished]
+            for key in ("final_configuration", "final_position"):
+                final[key][done] = outcome[key][:, 0][finished]
             optimiser.stop(done)
+            running -= done.size
         if update < settings.updates:
             optimiser.tell(
                 outcome["cost"][:, 1:] if not settings.include_mean else outcome["cost"],
                 keep=~finished,
             )
         if progress is not None:
-            progress(update, int(optimiser.active.sum()))
+            progress(update, running)
 
     used = int(last_record.max()) + 1
     history = {key: value[:used] for key, value in history.items()}

@@ -134,10 +134,9 @@ class PlanarArm(Arm):
         The same sums as :meth:`forward`, accumulated over rows (long contiguous
         vectors), which is what the closed-form cost's blocks hold.
         """
-        absolute = np.array(q_columns, dtype=float)
-        for joint in range(1, self.n_joints):
-            absolute[joint] += absolute[joint - 1]
-        return np.stack(
+        # add.accumulate sums the rows one after the other (no pairwise summation)
+        absolute = np.add.accumulate(np.asarray(q_columns, dtype=float), axis=0)
+        return np.array(
             [self.link_lengths @ np.cos(absolute), self.link_lengths @ np.sin(absolute)]
         )
 
