@@ -137,11 +137,12 @@ def cost_weights(costs: np.ndarray, eliteness: float) -> np.ndarray:
     Costs are normalised to ``[0, 1]`` per row; ``w = exp(-h c)``. A row of equal
     costs gets equal weights.
     """
-    low = costs.min(axis=-1, keepdims=True)
-    span = costs.max(axis=-1, keepdims=True) - low
-    normalised = np.divide(costs - low, span, out=np.zeros_like(costs), where=span > 0)
+    # the ufuncs' own reductions: the same sums as ndarray.min/max/sum, less call overhead
+    low = np.minimum.reduce(costs, axis=-1, keepdims=True)
+    span = np.maximum.reduce(costs, axis=-1, keepdims=True) - low
+    normalised = np.divide(costs - low, span, out=np.zeros(costs.shape), where=span > 0)
     weights = np.exp(-eliteness * normalised)
-    return weights / weights.sum(axis=-1, keepdims=True)
+    return weights / np.add.reduce(weights, axis=-1, keepdims=True)
 
 
 class PIBB:
@@ -263,7 +264,8 @@ class PIBB:
     def _set_covariance(self, covariance: np.ndarray, index: Any = slice(None)) -> None:
         s = self.settings
         if self._diagonal:
-            top = np.minimum(covariance.max(axis=-1, keepdims=True), s.max_eigenvalue)
+            largest = np.maximum.reduce(covariance, axis=-1, keepdims=True)
+            top = np.minimum(largest, s.max_eigenvalue)
             low = np.maximum(s.min_eigenvalue, s.min_relative_eigenvalue * top)
             bounded = np.clip(covariance, low, s.max_eigenvalue)
             if isinstance(index, slice):
@@ -297,7 +299,7 @@ class PIBB:
             ``(K, B, N)`` for a single task, ``(G_active, K, B, N)`` for a batch, with
             ``G_active = active.sum()``, tasks in index order.
         """
-        index = np.flatnonzero(self.active)
+        index = self.active.nonzero()[0]
         k = self.settings.rollouts
         every = index.size == self.n_tasks  # no fancy-indexed copies then
         factor = self._factor if every else self._factor[index]
@@ -331,7 +333,7 @@ class PIBB:
         index, offsets = self._pending
         self._pending = None
         costs = np.asarray(costs, dtype=float).reshape(index.size, self.settings.rollouts)
-        if not np.all(np.isfinite(costs)):
+        if not np.isfinite(costs).all():
             raise ValueError("costs must be finite")
         if keep is not None:
             keep = np.asarray(keep, dtype=bool)

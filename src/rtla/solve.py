@@ -145,9 +145,10 @@ def solve(
     plateau = settings.plateau_updates
 
     sub, running = batch, n_tasks  # the running tasks' view, rebuilt when one stops
+    every = np.arange(n_tasks)
     for update in range(records):
         if running == n_tasks:
-            index: Any = np.arange(n_tasks)
+            index: Any = every
             where: Any = slice(None)  # every task runs: slices, no fancy-indexed copies
         else:
             index = where = np.flatnonzero(optimiser.active)
