@@ -68,6 +68,11 @@ $(VENV)/.installed-robots: pyproject.toml | $(PY)
 	$(PIP) install --quiet -e ".[robots,mujoco]"
 	@touch $@ $(VENV)/.installed
 
+# The benchmarks also compare rtla with its peers (bench extra: cma, roboticstoolbox, ...).
+$(VENV)/.installed-bench: pyproject.toml | $(PY)
+	$(PIP) install --quiet -e ".[test,bench]"
+	@touch $@ $(VENV)/.installed-test $(VENV)/.installed $(VENV)/.installed-docs
+
 install: $(VENV)/.installed
 install-test: $(VENV)/.installed-test
 
@@ -125,7 +130,7 @@ format: $(VENV)/.installed-test
 	$(VENV)/bin/ruff check --fix .
 
 # --------------------------------------------------------------------------- bench
-bench: $(VENV)/.installed-test
+bench: $(VENV)/.installed-bench
 	@shopt -s nullglob; benches=(benchmarks/bench_*.py); \
 	if [ $${#benches[@]} -eq 0 ]; then echo "no benchmarks/bench_*.py yet"; exit 0; fi; \
 	for bench in "$${benches[@]}"; do echo "== $$bench"; $(PY) "$$bench"; done

@@ -1,0 +1,329 @@
+"""bench_peers: the markdown tables and the log-log plots of one run's report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _num(value) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return np.nan
+
+
+def _f(value, digits: int = 0, unit: str = "") -> str:
+    x = _num(value)
+    if np.isnan(x):
+        return "-"
+    if np.isinf(x):
+        return "not reached"
+    return f"{x:,.{digits}f}{unit}"
+
+
+def _ms(seconds) -> str:
+    x = _num(seconds)
+    if np.isinf(x):
+        return "not reached"
+    if np.isnan(x):
+        return "-"
+    return f"{1e3 * x:.3g} ms" if x < 1 else f"{x:.2f} s"
+
+
+def _pct(rate) -> str:
+    x = _num(rate)
+    return "-" if np.isnan(x) else f"{100 * x:.1f} %"
+
+
+def _ratio(a, b) -> str:
+    x, y = _num(a), _num(b)
+    if not (np.isfinite(x) and np.isfinite(y)) or y == 0:
+        return "-"
+    return f"{x / y:.2f}x"
+
+
+def overhead_lines(o: dict) -> list[str]:
+    m = o["median_s"]
+    return [
+        "## Solve overhead (issue 11 item 4)",
+        "",
+        f"Human arm, {o['goals']} goals, 100 updates, K = 20; calls interleaved in one process, "
+        "the fastest of several runs per goal, median over goals. Target: rtla.solve <= 1.25x "
+        "the minimal vectorised PI^BB.",
+        "",
+        "| method | median time | rtla.solve / it | success within R_c |",
+        "|---|---:|---:|---:|",
+        *[
+            f"| {name} | {_ms(m[name])} | {_ratio(m['rtla.solve'], m[name])} | "
+            f"{_pct(o['success_rate'][name])} |"
+            for name in m
+        ],
+        "",
+    ]
+
+
+def optimiser_lines(report: dict) -> list[str]:
+    lines = [
+        "## (a) Single-reach optimisers on rtla's cost",
+        "",
+        "Each goal from theta = 0, budget 2,000 roll-outs (100 PI^BB updates of K = 20). "
+        "'to R_c': roll-outs (cost evaluations) and wall time until the current solution "
+        "(distribution mean / iterate) is within R_c; a goal never within R_c counts as not "
+        "reached in the median. Final cost and distance after the whole budget. Ratios are "
+        "the method over rtla PI^BB (> 1: rtla needs less).",
+        "",
+    ]
+    for label, arm in report.items():
+        methods = arm["methods"]
+        ours = methods["rtla PI^BB (rtla.solve)"]
+        lines += [
+            f"### {label} (R_c = {1e3 * arm['convergence_radius_m']:.1f} mm, "
+            f"{ours.get('goals', '-')} goals)",
+            "",
+            "| method | within R_c in budget | roll-outs to R_c | ratio | time to R_c | ratio "
+            "| final cost | final distance |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|",
+        ]
+        for name, row in methods.items():
+            if "error" in row:
+                lines.append(f"| {name} | failed: {row['error']} | | | | | | |")
+                continue
+            lines.append(
+                f"| {name} | {_pct(row['success_rate'])} | {_f(row['median_rollouts_to_rc'])} | "
+                f"{_ratio(row['median_rollouts_to_rc'], ours['median_rollouts_to_rc'])} | "
+                f"{_ms(row['median_time_to_rc_s'])} | "
+                f"{_ratio(row['median_time_to_rc_s'], ours['median_time_to_rc_s'])} | "
+                f"{_f(row['median_final_cost'], 3)} | "
+                f"{_f(1e3 * _num(row['median_final_distance_m']), 2)} mm |"
+            )
+        batched = arm["rtla_batched"]
+        best = arm.get("best_cma_sigma0")
+        cma_time = methods[best]["median_time_to_rc_s"] if best else np.nan
+        lines += [
+            "",
+            f"rtla PI^BB batched (all {batched['goals']} goals in one rtla.solve, each stopping "
+            f"at R_c): {_ms(batched['time_per_goal_s'])} per goal, {_pct(batched['success_rate'])} "
+            f"within R_c; best CMA-ES ({best}) per goal to R_c: {_ms(cma_time)} "
+            f"(**{_ratio(cma_time, batched['time_per_goal_s'])}** rtla's batched time). "
+            f"Gradient check (analytic vs central differences): relative difference "
+            f"{_num(arm['gradient_check']['gradient_relative_difference']):.1e}.",
+            "",
+        ]
+    return lines
+
+
+def spatial_lines(report: dict) -> list[str]:
+    lines = [
+        "## (b) Whole-workspace reaching on spatial arms",
+        "",
+        "Held-out goals: forward kinematics of configurations uniform within the joint limits; "
+        "every method from the robot's default start. IK solvers: one goal per call (none "
+        "batches), their joint limits on; 'batched goals/s' is then goals over the total time "
+        "of the loop. rtla's reach task model predicts all goals in one call. 'ruckig' is the "
+        "time-optimal jerk-limited rest-to-rest motion to the solution under the robot's "
+        "limits (rtla's reach has its own duration T). Ratio: rtla one-shot goals/s over the "
+        "method's.",
+        "",
+    ]
+    for name, row in report.items():
+        rtm = row["rtm"]
+        one, ref = rtm["one_shot"], rtm["refined_10_updates"]
+        lines += [
+            f"### {name} ({row['n_joints']} joints)",
+            "",
+            "| method | goals | within 5 mm | within 1 mm | median error | time per goal (single) "
+            "| goals/s (batched) | rtla one-shot goals/s over it | + ruckig per goal | "
+            "joint distance | ruckig duration |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+            f"| rtla RTM one-shot | {rtm['goals']} | {_pct(one['within_5mm'])} | "
+            f"{_pct(one['within_1mm'])} | {_f(1e3 * _num(one['median_distance_m']), 2)} mm | "
+            f"{_ms(one['time_per_goal_single_s'])} | {_f(one['goals_per_s_batched'])} | 1.00x | "
+            f"- | {_f(one['median_joint_distance_rad'], 2)} rad | "
+            f"{_f(one['median_ruckig_duration_to_its_posture_s'], 2)} s (T = "
+            f"{rtm['reach_duration_s']} s) |",
+            f"| rtla RTM + 10 refinement updates | {rtm['goals']} | {_pct(ref['within_5mm'])} | "
+            f"{_pct(ref['within_1mm'])} | {_f(1e3 * _num(ref['median_distance_m']), 2)} mm | - | "
+            f"{_f(ref['goals_per_s_batched'])} | "
+            f"{_ratio(one['goals_per_s_batched'], ref['goals_per_s_batched'])} | - | "
+            f"{_f(ref['median_joint_distance_rad'], 2)} rad | - |",
+        ]
+        for label, r in row.items():
+            if label in ("rtm", "n_joints"):
+                continue
+            if "error" in r:
+                lines.append(f"| {label} | failed: {r['error']} | | | | | | | | | |")
+                continue
+            lines.append(
+                f"| {label} | {r['goals']} | {_pct(r['within_5mm'])} | {_pct(r['within_1mm'])} | "
+                f"{_f(1e3 * _num(r['median_distance_m']), 4)} mm | "
+                f"{_ms(r['time_per_goal_single_s'])} | {_f(r['goals_per_s_batched'])} | "
+                f"{_ratio(one['goals_per_s_batched'], r['goals_per_s_batched'])} | "
+                f"{_ms(r['ruckig_time_per_goal_s'])} | "
+                f"{_f(r['median_joint_distance_rad'], 2)} rad | "
+                f"{_f(r['median_ruckig_duration_s'], 2)} s |"
+            )
+        lines += [
+            "",
+            f"RTM: {rtm['steps']} training steps, {_f(rtm['training_time_s'])} s "
+            f"({'from the cache' if rtm['from_cache'] else 'trained in this run'}).",
+            "",
+        ]
+    return lines
+
+
+def scaling_lines(report: dict) -> list[str]:
+    cost = report["cost_scaling"]
+    lines = [
+        "## (c) Scaling",
+        "",
+        "Cost evaluations per second (closed form, one thread):",
+        "",
+        "| joints (B = 5) | " + " | ".join(cost["joints"]) + " |",
+        "|---|" + "---:|" * len(cost["joints"]),
+        "| evaluations/s | " + " | ".join(_f(v) for v in cost["joints"].values()) + " |",
+        "",
+        "| basis functions (human arm) | " + " | ".join(cost["basis"]) + " |",
+        "|---|" + "---:|" * len(cost["basis"]),
+        "| evaluations/s | " + " | ".join(_f(v) for v in cost["basis"].values()) + " |",
+        "",
+        "| batch size (human arm) | " + " | ".join(cost["batch"]) + " |",
+        "|---|" + "---:|" * len(cost["batch"]),
+        "| evaluations/s | " + " | ".join(_f(v) for v in cost["batch"].values()) + " |",
+        "",
+        "One goal, 100 updates, K = 20:",
+        "",
+        "| joints | " + " | ".join(report["solve_scaling"]) + " |",
+        "|---|" + "---:|" * len(report["solve_scaling"]),
+        "| rtla.solve | "
+        + " | ".join(_ms(r["rtla_solve_s"]) for r in report["solve_scaling"].values())
+        + " |",
+        "| minimal PI^BB | "
+        + " | ".join(_ms(r["minimal_pibb_s"]) for r in report["solve_scaling"].values())
+        + " |",
+        "",
+    ]
+    b = report["babbling"]
+    lines += [
+        f"Babbling {b['goals']} goals ({b['arm']}, random strategy, nearest-neighbour model):",
+        "",
+        "| backend | wall time | goals/s |",
+        "|---|---:|---:|",
+    ]
+    for label, r in b["workers"].items():
+        if "error" in r:
+            lines.append(f"| {label} | failed: {r['error']} | |")
+        else:
+            lines.append(f"| {label} | {_ms(r['wall_s'])} | {_f(r['goals_per_s'])} |")
+    lines += [
+        "",
+        "Nearest-neighbour model against babbled goals (one-shot success within R_c on "
+        "held-out goals uniform over the reachable set):",
+        "",
+        "| babbled goals | fitting time | one-shot within R_c |",
+        "|---:|---:|---:|",
+        *[
+            f"| {r['babbled_goals']} | {_ms(r['fit_s'])} | {_pct(r['one_shot_success_rate'])} |"
+            for r in b["learning_curve"]
+        ],
+        "",
+    ]
+    return lines
+
+
+def markdown(report: dict) -> str:
+    v = report["versions"]
+    lines = [
+        "# rtla and its peers (issue 11)",
+        "",
+        "Command: `python benchmarks/bench_peers.py`"
+        + (" --quick (smoke run)" if report["quick"] else "")
+        + f"; {report['machine']}, one BLAS thread; "
+        f"wall time {report['wall_time_s'] / 60:.1f} min; "
+        f"1-min load average {report['load_average_start'][0]:.1f} at the start and "
+        f"{report['load_average_end'][0]:.1f} at the end (a shared machine: absolute times "
+        "are inflated, ratios within one table were measured side by side).",
+        "",
+        "Versions: "
+        + ", ".join(f"{k} {val}" if val else f"{k} not installed" for k, val in v.items())
+        + ".",
+        "",
+    ]
+    if "solve_overhead" in report:
+        lines += overhead_lines(report["solve_overhead"])
+    if "optimisers" in report:
+        lines += optimiser_lines(report["optimisers"])
+    if "spatial" in report:
+        lines += spatial_lines(report["spatial"])
+    if "cost_scaling" in report:
+        lines += scaling_lines(report)
+    return "\n".join(lines) + "\n"
+
+
+def figures(report: dict, folder: Path) -> list[Path]:
+    """The log-log scaling plots (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    if "cost_scaling" in report:
+        cost = report["cost_scaling"]
+        fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
+        for ax, key, label in zip(
+            axes,
+            ("joints", "basis", "batch"),
+            ("joints N (B = 5)", "basis functions B (6 joints)", "batch size (6 joints)"),
+            strict=True,
+        ):
+            x = [float(k) for k in cost[key]]
+            ax.loglog(x, [_num(v) for v in cost[key].values()], "o-")
+            ax.set_xlabel(label)
+            ax.grid(True, which="both", alpha=0.3)
+        axes[0].set_ylabel("cost evaluations / s")
+        fig.tight_layout()
+        path = folder / "peers_cost_scaling.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+        fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
+        joints = [float(k) for k in report["solve_scaling"]]
+        for key, label in (("rtla_solve_s", "rtla.solve"), ("minimal_pibb_s", "minimal PI^BB")):
+            axes[0].loglog(
+                joints, [_num(r[key]) for r in report["solve_scaling"].values()], "o-", label=label
+            )
+        axes[0].set_xlabel("joints N")
+        axes[0].set_ylabel("one solve, 100 updates (s)")
+        axes[0].legend()
+        b = report["babbling"]
+        good = {k: r for k, r in b["workers"].items() if "error" not in r}
+        axes[1].bar(range(len(good)), [r["goals_per_s"] for r in good.values()])
+        axes[1].set_xticks(
+            range(len(good)), [k.split(" (")[0] for k in good], rotation=20, fontsize=7
+        )
+        axes[1].set_yscale("log")
+        axes[1].set_ylabel("babbled goals / s")
+        curve = b["learning_curve"]
+        n = [r["babbled_goals"] for r in curve]
+        axes[2].loglog(n, [r["fit_s"] for r in curve], "o-", label="fitting time (s)")
+        axes[2].set_xlabel("babbled goals")
+        twin = axes[2].twinx()
+        twin.semilogx(
+            n,
+            [100 * r["one_shot_success_rate"] for r in curve],
+            "s--",
+            color="C1",
+            label="one-shot within R_c (%)",
+        )
+        twin.set_ylabel("one-shot within R_c (%)")
+        axes[2].set_ylabel("fitting time (s)")
+        for ax in axes:
+            ax.grid(True, which="both", alpha=0.3)
+        fig.tight_layout()
+        path = folder / "peers_solve_babble_scaling.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+    return written

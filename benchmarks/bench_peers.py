@@ -1,0 +1,152 @@
+"""rtla side by side with the tools a roboticist would pick instead (issue 11).
+
+Run from the repository root (needs the ``bench`` and ``robots`` extras)::
+
+    .venv/bin/python benchmarks/bench_peers.py [--quick] [--parts a,b,c]
+
+numpy's thread pools are pinned to ONE thread before numpy is imported. Every number
+comes from this one run on this machine, in this process (except the babbling workers),
+and is reported also as a ratio. Writes ``benchmarks/results/peers.json`` and
+``benchmarks/results/peers.md`` and the plots ``docs/figures/peers_*.png``:
+
+(a) single-reach optimisers on rtla's cost (planar 3-, 6-, 20-, 50-DOF, the Panda):
+    rtla PI^BB, CMA-ES (pycma; sigma0 swept, and IPOP restarts at the best sigma0), a
+    minimal vectorised PI^BB (the overhead yardstick), L-BFGS-B with the analytic
+    gradient of the closed form, Nelder-Mead (:mod:`_peers_optim`);
+(b) whole-workspace reaching on Panda, UR5 and iiwa: rtla's amortised reach task model
+    (one-shot, and with 10 refinement updates) against roboticstoolbox ``ik_LM``,
+    pinocchio CLIK, pin-pink and ikpy, plus ruckig's trajectory to each solution
+    (:mod:`_peers_ik`; the models are cached under ``benchmarks/.cache/``);
+(c) scaling curves and the solve overhead of issue 11 item 4 (:mod:`_peers_scaling`).
+
+A peer that is not installed or crashes is recorded as such; the run goes on.
+``--quick`` shrinks everything (a smoke run; its figures are not comparable).
+"""
+
+from __future__ import annotations
+
+import os
+
+for _variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_variable] = "1"
+
+import argparse  # noqa: E402
+import importlib.metadata  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import rtla  # noqa: E402
+from _peers_report import figures, markdown  # noqa: E402
+from _report import machine_description, write_report  # noqa: E402
+
+FIGURES = Path(__file__).resolve().parent.parent / "docs" / "figures"
+PEERS = (
+    "cma",
+    "roboticstoolbox-python",
+    "pin",
+    "pin-pink",
+    "daqp",
+    "ikpy",
+    "ruckig",
+    "scipy",
+    "ray",
+)
+
+
+def versions() -> dict:
+    out = {"numpy": np.__version__, "rtla": rtla.__version__}
+    for name in PEERS:
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def _json_safe(value):
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, float | np.floating):
+        return float(value) if np.isfinite(value) else str(float(value))
+    if isinstance(value, np.integer | np.bool_):
+        return value.item()
+    return value
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="smoke run: tiny sizes")
+    parser.add_argument("--parts", default="a,b,c", help="comma-separated parts to run")
+    parser.add_argument("--goals", type=int, default=None, help="part (a): goals per arm")
+    args = parser.parse_args()
+    parts = set(args.parts.split(","))
+    quick = args.quick
+    started = time.perf_counter()
+    report: dict = {
+        "machine": machine_description(),
+        "versions": versions(),
+        "quick": quick,
+        "load_average_start": os.getloadavg(),
+    }
+
+    def log(message: str) -> None:
+        print(
+            f"[{time.perf_counter() - started:6.0f} s, load {os.getloadavg()[0]:.1f}] {message}",
+            flush=True,
+        )
+
+    if "c" in parts:  # first: the timings most sensitive to the machine's load
+        import _peers_scaling as scaling
+
+        report["solve_overhead"] = scaling.solve_overhead(3 if quick else 20, 2 if quick else 5)
+        log(f"solve overhead: {report['solve_overhead']['ratio_to_inline_yardstick']:.2f}x inline")
+        report["cost_scaling"] = scaling.cost_scaling(1_000 if quick else 10_000)
+        report["solve_scaling"] = scaling.solve_scaling(1 if quick else 3)
+        log("(c) cost and solve scaling done")
+        ray = importlib.util.find_spec("ray") is not None
+        report["babbling"] = scaling.babbling(
+            200 if quick else 1000,
+            (50, 100, 200) if quick else (125, 250, 500, 1000),
+            200 if quick else 1000,
+            ray=ray and not quick,
+        )
+        log("(c) babbling done")
+    if "a" in parts:
+        import _peers_optim as optim
+
+        arms = (
+            optim.ARMS
+            if not quick
+            else {k: optim.ARMS[k] for k in ("planar 3-DOF", "panda (7-DOF)")}
+        )
+        n_goals = args.goals or (1 if quick else 10)
+        report["optimisers"] = optim.optimisers(n_goals, arms, log)
+    if "b" in parts:
+        import _peers_ik as ik
+
+        if quick:
+            ik.ROBOTS = ("panda",)
+        report["spatial"] = ik.spatial(
+            30 if quick else 1000, 5 if quick else 100, 100 if quick else 6000, log
+        )
+    report["load_average_end"] = os.getloadavg()
+    report["wall_time_s"] = time.perf_counter() - started
+    report = _json_safe(report)
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    written = figures(report, FIGURES) if not quick else []
+    report["figures"] = [str(p.relative_to(FIGURES.parent.parent)) for p in written]
+    name = "peers_quick" if quick else "peers"
+    write_report(name, report, markdown(report))
+    print(json.dumps({"wall_time_s": report["wall_time_s"]}))
+
+
+if __name__ == "__main__":
+    main()
