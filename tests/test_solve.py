@@ -7,6 +7,7 @@ import pytest
 
 import rtla
 from conftest import loop_forward, loop_rollout
+from rtla.sampling import sample_goals
 
 HUMAN = rtla.arm_from_spec("human")
 THREE = rtla.arm_from_spec("planar:0.5,0.3,0.2")
@@ -197,3 +198,41 @@ def test_bad_arguments():
     grid = rtla.ReachTask(THREE, np.zeros((2, 2, 2)) + 0.3)
     with pytest.raises(ValueError, match="1-D batch"):
         rtla.solve(grid)
+
+
+@pytest.mark.parametrize(
+    "spec, goals",
+    [("human", [[0.0, 0.5], [0.3, -0.2], [-0.4, 0.1]]), ("planar:0.5,0.3,0.2", [[0.2, 0.6]])],
+)
+def test_solve_is_the_plain_ask_tell_loop_bit_for_bit(spec, goals):
+    """rtla.solve's bookkeeping (views while every task runs, the brief evaluation) gives
+    exactly the theta of a plain PIBB ask/evaluate/tell loop with the same seed."""
+    arm = rtla.arm_from_spec(spec)
+    task = rtla.ReachTask(arm, goal=np.array(goals))
+    settings = rtla.PIBBSettings(updates=25)
+    result = rtla.solve(task, seed=4, settings=settings)
+    optimiser = rtla.PIBB(np.zeros((len(goals), *task.theta_shape)), settings=settings, seed=4)
+    costs = []
+    for _ in range(settings.updates):
+        outcome = task.evaluate(optimiser.ask())
+        costs.append(outcome["cost"][:, 0])
+        optimiser.tell(outcome["cost"])
+    assert np.array_equal(result.theta, optimiser.mean)
+    assert np.array_equal(result.history["cost"][:-1], np.array(costs))
+    final = task.evaluate(optimiser.mean)
+    assert np.array_equal(result.cost, final["cost"])
+    assert np.array_equal(result.final_configuration, final["final_configuration"])
+    assert np.array_equal(result.final_position, final["final_position"])
+
+
+def test_stopped_tasks_keep_the_mean_they_stopped_with():
+    """With early stopping every task's theta is the mean at its last record and the
+    reported distance is that mean's."""
+    arm = rtla.arm_from_spec("human")
+    goals = sample_goals(arm, 12, np.random.default_rng(0))
+    task = rtla.ReachTask(arm, goal=goals)
+    result = rtla.solve(task, seed=1, stop_on_success=True, updates=60)
+    assert np.unique(result.updates).size > 1  # tasks stopped at different updates
+    assert np.allclose(result.final_distance, task.distance(result.theta), rtol=1e-12, atol=0)
+    last = result.history["distance_m"][result.updates, np.arange(12)]
+    assert np.array_equal(last, result.final_distance)

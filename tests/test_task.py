@@ -252,3 +252,25 @@ def test_docstring_examples_of_the_core(module):
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0
     assert result.failed == 0
+
+
+def test_evaluate_brief_has_the_values_of_evaluate():
+    arm = rtla.arm_from_spec("human")
+    task = rtla.ReachTask(arm, goal=[[0.1, 0.5], [0.4, -0.3]])
+    thetas = np.random.default_rng(3).normal(0.0, 2.0, (2, 7, *task.theta_shape))
+    full, brief = task.evaluate(thetas), task.evaluate_brief(thetas)
+    for key in ("cost", "distance", "final_configuration", "final_position"):
+        assert np.array_equal(brief[key], full[key])
+
+
+def test_evaluate_brief_defers_to_a_subclass_evaluate():
+    class Doubled(rtla.ReachTask):
+        def evaluate(self, thetas):
+            outcome = dict(super().evaluate(thetas))
+            outcome["cost"] = 2.0 * outcome["cost"]
+            return outcome
+
+    task = Doubled(rtla.arm_from_spec("human"), goal=(0.0, 0.5))
+    thetas = np.random.default_rng(0).normal(size=(5, *task.theta_shape))
+    plain = rtla.ReachTask(rtla.arm_from_spec("human"), goal=(0.0, 0.5))
+    assert np.allclose(task.evaluate_brief(thetas)["cost"], 2.0 * plain.cost(thetas))

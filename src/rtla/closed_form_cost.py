@@ -138,10 +138,19 @@ class ClosedFormCost:
         self.kinetic_matrices  # noqa: B018
 
     def evaluate(
-        self, arm: Arm, thetas: np.ndarray, start: np.ndarray, goal: np.ndarray
+        self,
+        arm: Arm,
+        thetas: np.ndarray,
+        start: np.ndarray,
+        goal: np.ndarray,
+        *,
+        components: bool = True,
     ) -> dict[str, np.ndarray]:
         """The cost terms of ``thetas`` ``(..., B, N)`` from ``start`` to ``goal``
         (broadcast to ``(..., N)`` and ``(..., p)``), in blocks with samples along rows.
+        ``components=False`` returns only ``cost``, ``distance``, ``final_configuration``
+        and ``final_position`` (the last two may be read-only-in-spirit views), which is
+        all that :func:`rtla.solve` reads per update.
 
         One GEMM per block gives ``q(T) - q0`` and the square-root-weighted
         accelerations of every sample as the ROWS of an ``(n + BN, block)`` array, so
@@ -163,7 +172,7 @@ class ClosedFormCost:
         if total <= BLOCK:
             # One block (e.g. one PI^BB update): start and goal broadcast inside the
             # block's arithmetic instead of being copied out to one row per sample.
-            terms = self._block(arm, flat, layout, lead, start, goal)
+            terms = self._block(arm, flat, layout, lead, start, goal, copy=components)
             final_q, final_position, squared, comfort, acceleration = terms[:5]
             limits, collision, rest = terms[5:]
         else:
@@ -186,6 +195,13 @@ class ClosedFormCost:
         comfort *= weights.comfort_weight
         reach = weights.reach_weight * squared
         total_cost = reach + comfort + acceleration
+        if not components and limits is None and collision is None and rest is None:
+            return {
+                "cost": total_cost.reshape(lead) if lead else total_cost[0],
+                "distance": np.sqrt(squared).reshape(lead) if lead else np.sqrt(squared[0]),
+                "final_configuration": final_q.reshape(*lead, n),
+                "final_position": final_position.reshape(*lead, dim),
+            }
         if limits is None and collision is None:
             limits = np.zeros(total)  # no limit term: adding it would add exact zeros
         else:
@@ -220,6 +236,7 @@ class ClosedFormCost:
         lead: tuple[int, ...],
         start: np.ndarray,
         goal: np.ndarray,
+        copy: bool = True,
     ) -> tuple[Any, ...]:
         """The raw terms of one block of ``b`` samples ``flat`` ``(b, BN)`` (samples of
         shape ``lead``; ``start`` and ``goal`` broadcast to ``(*lead, n)`` and
@@ -242,14 +259,14 @@ class ClosedFormCost:
         pad = len(lead) + 1 - start.ndim  # align start's batch axes with the samples'
         aligned = start.reshape((1,) * pad + start.shape)
         q_by_sample += aligned.transpose(-1, *range(aligned.ndim - 1))  # (n, *batch)
-        final_q = q_rows.T.copy()
+        final_q = q_rows.T.copy() if copy else q_rows.T
         comfort = np.abs(q_rows).max(axis=0)
         limits = collision = None
         if self.position_limits is not None or self.kinetic_bounds or self.path_cost is not None:
             starts = np.broadcast_to(start, (*lead, n)).reshape(size, n)
             limits, collision = self._path_terms(flat, layout, starts)
         position_rows = arm.forward_columns(q_rows)  # (p, b)
-        final_position = position_rows.T.copy()
+        final_position = position_rows.T.copy() if copy else position_rows.T
         squared = (position_rows[0].reshape(lead) - goal[..., 0]) ** 2
         for axis in range(1, arm.dim):
             squared += (position_rows[axis].reshape(lead) - goal[..., axis]) ** 2

@@ -267,7 +267,9 @@ class PIBB:
             largest = np.maximum.reduce(covariance, axis=-1, keepdims=True)
             top = np.minimum(largest, s.max_eigenvalue)
             low = np.maximum(s.min_eigenvalue, s.min_relative_eigenvalue * top)
-            bounded = np.clip(covariance, low, s.max_eigenvalue)
+            # = np.clip(covariance, low, max_eigenvalue) for finite values, without its
+            # wrappers (this runs every update)
+            bounded = np.minimum(np.maximum(covariance, low), s.max_eigenvalue)
             if isinstance(index, slice):
                 self._covariance = bounded
                 self._factor = np.sqrt(bounded)

@@ -163,11 +163,11 @@ def solve(
             if not settings.include_mean:
                 mean = optimiser.task_means(where)[:, None]
                 evaluated = np.concatenate([mean, samples], axis=1)
-            outcome = sub.evaluate(evaluated)
+            outcome = sub.evaluate_brief(evaluated)
             mean_cost, mean_distance = outcome["cost"][:, 0], outcome["distance"][:, 0]
             rollouts[where] += evaluated.shape[1]
         else:
-            outcome = sub.evaluate(optimiser.task_means(where)[:, None])
+            outcome = sub.evaluate_brief(optimiser.task_means(where)[:, None])
             mean_cost, mean_distance = outcome["cost"][:, 0], outcome["distance"][:, 0]
             rollouts[where] += 1
         history["cost"][update, where] = mean_cost
@@ -176,7 +176,7 @@ def solve(
         history["rollouts"][update, where] = rollouts[where]
         last_record[where] = update
 
-        finished = np.full(index.size, update >= settings.updates)
+        finished = (np.ones if update >= settings.updates else np.zeros)(index.size, dtype=bool)
         if settings.stop_on_success:
             finished |= mean_distance < task.radius
         if plateau and update >= plateau:

@@ -287,6 +287,17 @@ class ReachTask:
             "final_position": final_position,
         }
 
+    def evaluate_brief(self, thetas: Any) -> dict[str, np.ndarray]:
+        """:meth:`evaluate` reduced to what :func:`rtla.solve` reads per update: at least
+        ``cost``, ``distance``, ``final_configuration`` and ``final_position`` (the
+        same values; the last two may be views). A subclass with its own
+        :meth:`evaluate` gets that one."""
+        if self.closed_form is None or type(self).evaluate is not ReachTask.evaluate:
+            return self.evaluate(thetas)
+        thetas = self._check_thetas(thetas)
+        start, goal = self._expand(self.start, thetas), self._expand(self.goal, thetas)
+        return self.closed_form.evaluate(self.arm, thetas, start, goal, components=False)
+
     def _trajectory_limit_cost(self, trajectory: Trajectory, thetas: np.ndarray) -> np.ndarray:
         """The limit terms from a trajectory (the simulated velocities and accelerations,
         the planned jerk)."""
