@@ -245,6 +245,10 @@ def markdown(report: dict) -> str:
         f"{report['load_average_end'][0]:.1f} at the end (a shared machine: absolute times "
         "are inflated, ratios within one table were measured side by side).",
         "",
+        "1-min load average after each part: "
+        + "; ".join(f"{k.split(':')[0]} {v:.1f}" for k, v in report.get("load_by_part", {}).items())
+        + ".",
+        "",
         "Versions: "
         + ", ".join(f"{k} {val}" if val else f"{k} not installed" for k, val in v.items())
         + ".",
