@@ -121,7 +121,7 @@ def main() -> None:
         ray = importlib.util.find_spec("ray") is not None
         report["babbling"] = scaling.babbling(
             200 if quick else 1000,
-            (50, 100, 200) if quick else (125, 250, 500, 1000),
+            (50, 100, 200) if quick else (250, 500, 750, 1000),
             200 if quick else 1000,
             ray=ray and not quick,
         )
