@@ -61,6 +61,7 @@ nav:
   - The 3-D viewer: view.md
   - Architecture: architecture.md
   - Reliability: reliability.md
+  - Performance and peers: performance.md
   - Measured results:
       - Core: benchmarks/core.md
       - PDFF: benchmarks/pdff.md
@@ -75,6 +76,7 @@ nav:
       - Self-collision: benchmarks/collision.md
       - Faults: benchmarks/faults.md
       - The viewer: benchmarks/view.md
+      - Peers (issue 11): benchmarks/peers.md
   - API reference:
       - rtla: reference/rtla.md
       - rtla.arms: reference/rtla.arms.md
