@@ -82,6 +82,7 @@ def evaluate_model(
     scratch: bool = True,
     pibb_settings: PIBBSettings | None = None,
     rollout: Any = None,
+    replan_every: float | None = None,
 ) -> dict[str, Any]:
     """Metrics of ``model`` on ``goals`` from ``starts`` (see the module docstring).
 
@@ -97,6 +98,10 @@ def evaluate_model(
     ``rollout`` executes predictions, refinements and scratch solves (the kinematic
     closed form by default; a :class:`rtla.rollout.mujoco.MujocoRollout` judges the
     model on the simulated, servo-driven arm, and then needs ``refine_space="theta"``).
+    With ``replan_every`` (s) and a MuJoCo ``rollout``, the one-shot reaches are also
+    executed in closed loop, re-planned from the simulated state every ``replan_every``
+    s: ``closed_loop`` (:func:`rtla.evaluate_closed_loop.closed_loop_metrics`) and the
+    per-goal ``distance_closed_loop``.
     """
     goals = np.asarray(goals, dtype=float)
     starts = np.asarray(starts, dtype=float)
@@ -115,6 +120,14 @@ def evaluate_model(
     outcome = task.evaluate(thetas)
     result["one_shot"] = _metrics(outcome["distance"], outcome["cost"], task.radius)
     result["distance_one_shot"] = outcome["distance"]
+    if replan_every is not None:
+        from rtla.evaluate_closed_loop import closed_loop_metrics
+
+        closed, distance, _ = closed_loop_metrics(
+            model, rollout, goals, starts, replan_every, task.radius
+        )
+        result["closed_loop"] = closed
+        result["distance_closed_loop"] = distance
     gap: dict[str, float] = {}
     if refine_updates > 0:
         started = time.perf_counter()

@@ -17,6 +17,7 @@ from rtla.arms.base import Arm
 from rtla.execute.dynamics import InverseDynamics
 from rtla.execute.plan import DEFAULT_CONTROL_RATE_HZ, ExecutableReach, executable_reach
 from rtla.rollout.base import Rollout
+from rtla.rollout.closed_loop import ClosedLoopRun, closed_loop_reaches
 from rtla.rtm.base import ReachTaskModel
 from rtla.task import ReachTask
 
@@ -37,6 +38,8 @@ class Predictions:
         Time of the model's batched prediction (refinement excluded).
     refine_updates : int
         PI^BB updates run from each prediction.
+    closed_loop : ClosedLoopRun or None
+        The reaches executed in closed loop (``replan_every``), else None.
     """
 
     task: ReachTask
@@ -44,6 +47,7 @@ class Predictions:
     outcome: dict[str, np.ndarray]
     query_time_s: float
     refine_updates: int
+    closed_loop: ClosedLoopRun | None = None
 
     @property
     def success(self) -> np.ndarray:
@@ -53,7 +57,7 @@ class Predictions:
     def per_goal(self) -> list[dict[str, Any]]:
         """One plain-data record per goal (the ``predictions`` of ``rtla predict --json``)."""
         outcome = self.outcome
-        return [
+        records = [
             {
                 "goal": self.task.goal[i],
                 "start": self.task.start[i],
@@ -66,6 +70,28 @@ class Predictions:
             }
             for i in range(len(self.thetas))
         ]
+        if self.closed_loop is not None:
+            final = self.closed_loop.final_configuration
+            position = self.task.arm.forward(final)
+            distance = np.linalg.norm(position - self.task.goal, axis=-1)
+            for i, record in enumerate(records):
+                record["closed_loop"] = {
+                    "final_q": final[i],
+                    "final_position": position[i],
+                    "final_distance_m": distance[i],
+                    "success": bool(distance[i] < self.task.radius),
+                }
+        return records
+
+    def closed_loop_table(self, index: int) -> tuple[list[str], np.ndarray]:
+        """Goal ``index``'s closed-loop execution: ``t``, simulated ``q1..qN``,
+        ``qd1..qdN`` and the servo reference ``ref1..refN`` on the grid."""
+        run = self.closed_loop
+        if run is None:
+            raise ValueError("these reaches were not executed in closed loop")
+        n = run.q.shape[-1]
+        header = ["t", *(f"{kind}{j + 1}" for kind in ("q", "qd", "ref") for j in range(n))]
+        return header, np.column_stack([run.t, run.q[index], run.qd[index], run.reference[index]])
 
     def executables(
         self,
@@ -111,6 +137,7 @@ def predict_reaches(
     seed: int | None = 0,
     rollout: Rollout | None = None,
     allow_unreachable: bool = False,
+    replan_every: float | None = None,
 ) -> Predictions:
     """Predict, optionally refine, and roll out the reaches of ``goals`` ``(G, p)``.
 
@@ -127,6 +154,10 @@ def predict_reaches(
         The roll-out that executes the reaches (``None``: the kinematic closed form).
     allow_unreachable
         Accept goals outside the reachable set.
+    replan_every
+        With a MuJoCo ``rollout``: also execute the reaches in closed loop, re-planned
+        every ``replan_every`` s from the simulated state
+        (:func:`rtla.rollout.closed_loop.closed_loop_reaches`).
     """
     from rtla.rtm import refine
 
@@ -139,7 +170,12 @@ def predict_reaches(
     query_time_s = time.perf_counter() - started
     if refine_updates > 0:
         thetas = refine(thetas, task, refine_updates, seed=seed, space=refine_space).theta
-    return Predictions(task, thetas, task.evaluate(thetas), query_time_s, refine_updates)
+    closed = None
+    if replan_every is not None:
+        goals_, starts_ = np.atleast_2d(task.goal), np.atleast_2d(task.start)
+        closed = closed_loop_reaches(model, rollout, goals_, starts_, replan_every, thetas)
+    outcome = task.evaluate(thetas)
+    return Predictions(task, thetas, outcome, query_time_s, refine_updates, closed)
 
 
 __all__ = ["Predictions", "predict_reaches"]

@@ -25,6 +25,7 @@ from rtla.cli.common import (
     write_csv,
 )
 from rtla.cli.model_options import RefineSpace, RefineUpdates, check_refine, load_model_dir
+from rtla.cli.replan import ReplanEveryOption, check_replan, check_replan_for
 from rtla.errors import ConfigurationError
 
 
@@ -53,14 +54,17 @@ def evaluate(
     simulator: SimulatorOption = "kinematic",
     controller: ControllerOption = None,
     perturb: PerturbOption = None,
+    replan_every: ReplanEveryOption = None,
     as_json: JsonFlag = False,
 ) -> None:
     """Judge a model on held-out goals: success within R_c, errors, cost gap, query time."""
     from rtla.evaluate import evaluate_model, heldout_goals, training_summary
 
     check_simulator_options(simulator, controller, perturb)
+    check_replan(replan_every, simulator, controller)
     model = load_model_dir(model_dir, arm)
     check_refine(refine_updates, refine_space, simulator)
+    check_replan_for(replan_every, model.settings.basis())
     rollout = make_rollout(model.arm, model.settings.basis(), simulator, controller, perturb)
     if goals is not None:
         goal_values, starts = read_goals_csv(goals, model.arm.dim, model.n_joints)
@@ -83,12 +87,15 @@ def evaluate(
             seed=seed,
             scratch=not no_scratch,
             rollout=rollout,
+            replan_every=replan_every,
         )
         advance()
     out_dir = out if out is not None else model_dir / "evaluation"
     per_goal = {"one-shot": result.pop("distance_one_shot")}
     if "distance_refined" in result:
         per_goal[f"refined ({refine_updates} updates)"] = result.pop("distance_refined")
+    if "distance_closed_loop" in result:
+        per_goal[f"closed_loop (every {replan_every:g} s)"] = result.pop("distance_closed_loop")
     payload = {
         "model_dir": str(model_dir),
         "kind": model.kind,
@@ -144,6 +151,15 @@ def evaluate(
             info(
                 f"refined ({refine_updates} updates): {ref['success_rate']:.1%} within R_c, "
                 f"median {1000 * ref['median_distance_m']:.2f} mm, mean cost {ref['mean_cost']:.3f}"
+            )
+        if "closed_loop" in result:
+            closed = result["closed_loop"]
+            info(
+                f"closed loop (re-planned every {replan_every:g} s): "
+                f"{closed['success_rate']:.1%} within R_c, median "
+                f"{1000 * closed['median_distance_m']:.2f} mm, p95 "
+                f"{1000 * closed['p95_distance_m']:.2f} mm; "
+                f"{1e3 * closed['single_replan_time_s']:.3f} ms per single re-plan"
             )
         if "scratch" in result:
             info(

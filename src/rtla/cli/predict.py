@@ -36,6 +36,7 @@ from rtla.cli.execution import (
     write_trajectory_files,
 )
 from rtla.cli.model_options import RefineSpace, RefineUpdates, check_refine, load_model_dir
+from rtla.cli.replan import ReplanEveryOption, check_replan, check_replan_for
 from rtla.errors import ConfigurationError
 from rtla.report import execution_report
 
@@ -72,6 +73,7 @@ def predict(
     ] = None,
     limits: LimitsFile = None,
     control_rate_hz: ControlRate = None,
+    replan_every: ReplanEveryOption = None,
     as_json: JsonFlag = False,
 ) -> None:
     """Predict the reach of each goal with a trained model (optionally refined)."""
@@ -83,7 +85,9 @@ def predict(
         execute_duration = "auto" if auto else seconds
     rate = control_rate(control_rate_hz)
     check_simulator_options(simulator, controller, perturb)
+    check_replan(replan_every, simulator, controller)
     model = load_model_dir(model_dir, arm)
+    check_replan_for(replan_every, model.settings.basis())
     execution_arm = arm_with_limits(model.arm, limits)
     check_refine(refine_updates, refine_space, simulator)
     rollout = make_rollout(model.arm, model.settings.basis(), simulator, controller, perturb)
@@ -120,6 +124,7 @@ def predict(
         seed=seed,
         rollout=rollout,
         allow_unreachable=allow_unreachable,
+        replan_every=replan_every,
     )
     task = result.task
     query_s = result.query_time_s
@@ -138,6 +143,10 @@ def predict(
             path = out / f"trajectory_{i + 1:04d}.csv"
             write_csv(path, *result.trajectory_table(i))
             predictions[i]["trajectory_csv"] = str(path)
+            if result.closed_loop is not None:
+                closed_path = out / f"closed_loop_{i + 1:04d}.csv"
+                write_csv(closed_path, *result.closed_loop_table(i))
+                predictions[i]["closed_loop"]["trajectory_csv"] = str(closed_path)
             if control_rate_hz is not None:
                 predictions[i]["trajectory_files"] = write_trajectory_files(
                     out, executables[i], rate, prefix=f"{i + 1:04d}_", arm=model.arm.spec
@@ -150,6 +159,7 @@ def predict(
         "simulator": simulator,
         "controller": controller or ("servo" if simulator == "mujoco" else None),
         "perturbation": perturb,
+        "replan_every_s": replan_every,
         "convergence_radius_m": task.radius,
         "query_time_s": query_s,
         "predictions": predictions,
@@ -166,3 +176,10 @@ def predict(
                 f"{1000 * p['final_distance_m']:.2f} mm, final q "
                 f"{np.round(p['final_q'], 4).tolist()}"
             )
+            if "closed_loop" in p:
+                closed = p["closed_loop"]
+                info(
+                    f"  closed loop (re-planned every {replan_every:g} s): "
+                    f"{'reached' if closed['success'] else 'NOT reached'}, final distance "
+                    f"{1000 * closed['final_distance_m']:.2f} mm"
+                )

@@ -117,6 +117,16 @@ def applied_torque(
     return np.where(clamped, force, force - gain * change)
 
 
+def servo_targets(values: np.ndarray, substeps: int) -> np.ndarray:
+    """The servo targets of every physics step from a plan on the policy's grid: values
+    ``(S, K + 1, N)`` at ``t_0..t_K`` linearly interpolated to the end of each of the
+    ``substeps`` physics steps of each grid step, ``(S, K substeps, N)``."""
+    fraction = (np.arange(1, substeps + 1) / substeps)[:, None]  # (sub, 1)
+    before, after = values[:, :-1, None, :], values[:, 1:, None, :]
+    inside = before + (after - before) * fraction  # (S, K, sub, N)
+    return inside.reshape(values.shape[0], -1, values.shape[-1])
+
+
 @lru_cache(maxsize=16)
 def spline_matrix(n_steps: int, substeps: int) -> np.ndarray:
     """``(n_steps substeps + 1, n_steps + 1)``: the cubic spline through values on the
@@ -217,5 +227,6 @@ __all__ = [
     "computed_torque_plan",
     "effort_usage",
     "limit_joint_efforts",
+    "servo_targets",
     "spline_matrix",
 ]

@@ -114,9 +114,22 @@ class ClosedFormRollout:
         solved = np.linalg.lstsq(self.gram, self.final_vector, rcond=None)[0]
         return solved / (self.final_vector @ solved)
 
-    def thetas_for_moves(self, moves: np.ndarray) -> np.ndarray:
-        """Minimum-effort thetas ``(..., B, N)`` that move the joints by ``moves`` ``(..., N)``."""
-        return np.asarray(moves, dtype=float)[..., None, :] * self.minimum_effort_profile[:, None]
+    @cached_property
+    def rest_to_rest_profile(self) -> np.ndarray:
+        """``v`` of shape ``(B,)``: ``theta_n = d_n v`` moves joint n by ``d_n`` and ends it
+        at rest (``qd(T) = 0``) with the least acceleration cost (the minimum-effort
+        profile ends at its peak velocity): ``v = G^-1 A (A^T G^-1 A)^-1 (1, 0)`` with
+        ``A = (h, V[M])``."""
+        constraints = np.stack([self.final_vector, self.velocity_matrix[-1]], axis=1)  # (B, 2)
+        solved = np.linalg.lstsq(self.gram, constraints, rcond=None)[0]
+        weights = np.linalg.solve(constraints.T @ solved, np.array([1.0, 0.0]))
+        return solved @ weights
+
+    def thetas_for_moves(self, moves: np.ndarray, profile: np.ndarray | None = None) -> np.ndarray:
+        """Thetas ``(..., B, N)`` that move the joints by ``moves`` ``(..., N)``: the
+        minimum-effort ones, or those of another ``profile`` ``(B,)``."""
+        profile = self.minimum_effort_profile if profile is None else profile
+        return np.asarray(moves, dtype=float)[..., None, :] * profile[:, None]
 
     def final_configuration(self, thetas: np.ndarray, start: np.ndarray) -> np.ndarray:
         """``q(T) = q_0 + theta^T h``, shape ``(..., N)``."""

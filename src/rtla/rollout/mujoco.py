@@ -46,6 +46,7 @@ from rtla.rollout.controllers import (
     computed_torque_plan,
     effort_usage,
     limit_joint_efforts,
+    servo_targets,
 )
 from rtla.rollout.inverse_dynamics import inverse_dynamics
 from rtla.rollout.kinematic import ClosedFormRollout
@@ -243,15 +244,7 @@ class MujocoRollout:
     def _plan(self, thetas: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Planned angles and velocities at every physics step, ``(S, M substeps, N)``."""
         planned = self.kinematic.trajectory(thetas, start)
-        q, qd = planned.q, planned.qd  # (S, M + 1, N)
-        fraction = (np.arange(1, self.substeps + 1) / self.substeps)[:, None]  # (sub, 1)
-
-        def fine(values: np.ndarray) -> np.ndarray:
-            before, after = values[:, :-1, None, :], values[:, 1:, None, :]
-            inside = before + (after - before) * fraction  # (S, M, sub, N)
-            return inside.reshape(values.shape[0], -1, values.shape[-1])
-
-        return fine(q), fine(qd)
+        return servo_targets(planned.q, self.substeps), servo_targets(planned.qd, self.substeps)
 
     @cached_property
     def _thread_data(self) -> list[Any]:

@@ -31,6 +31,8 @@ from rtla._validate import finite_array
 from rtla.arms.base import Arm
 from rtla.errors import ConfigurationError
 from rtla.registry import Registry
+from rtla.rollout.kinematic import ClosedFormRollout
+from rtla.rollout.segments import integrate_segment, segment_accelerations
 from rtla.task import ReachSettings, ReachTask
 
 #: Fields of :class:`rtla.ReachSettings` that change what a theta does or costs; a model
@@ -81,6 +83,9 @@ class ReachTaskModel(ABC):
     """
 
     kind: ClassVar[str] = ""
+    #: Where a closed-loop re-plan's servo reference starts (``"state"``: at the
+    #: measured state; ``"reference"``: it continues the reference being executed).
+    replan_origin: str = "state"
 
     def __init__(self, arm: Arm, settings: ReachSettings | None = None) -> None:
         self.arm = arm
@@ -207,6 +212,108 @@ class ReachTaskModel(ABC):
         """Predict for ``task`` after checking it is for this model's arm and settings."""
         self.check_compatible(task.arm, task.settings)
         return self.predict(task.goal, task.start)
+
+    # ---------------------------------------------------------- re-planning
+    def kinematic_target(self, goals: Any, starts: Any = None) -> np.ndarray:
+        """The posture ``(G, N)`` the model's reach from ``starts`` aims at: ``q(T)`` of
+        its prediction on the kinematic closed form (where the goal is reached)."""
+        goals, starts, single = self.prepare(goals, starts)
+        thetas = self.predict(goals, starts)
+        target = ClosedFormRollout(self.settings.basis()).final_configuration(thetas, starts)
+        return target[0] if single else target
+
+    def segment_targets(
+        self, states_q: np.ndarray, states_qd: np.ndarray, steps: int, targets: np.ndarray
+    ) -> np.ndarray:
+        """The angles a segment plan of ``steps`` grid steps that restarts at the moving
+        states should end at for the executing arm to end at ``targets`` (all
+        ``(G, N)``): the targets themselves here; a model of the servos' lag corrects them."""
+        return targets
+
+    def reference_offset(
+        self,
+        states_q: np.ndarray,
+        states_qd: np.ndarray,
+        reference: Any,
+        steps: int,
+        targets: np.ndarray,
+    ) -> np.ndarray:
+        """How far ``(G, N)`` to move the end of the current servo ``reference``
+        (:class:`rtla.rollout.closed_loop.Reference`) for the arm to end at ``targets``.
+        Here: assume the arm will still lag the reference by what it lags now, so it
+        ends at ``q_S + (r_T - r_S)``; a model of the servos' lag knows better."""
+        planned_end = integrate_segment(
+            reference.q, reference.qd, reference.accelerations, self.settings.dt
+        )[0][:, -1]
+        return targets - (states_q + planned_end - reference.q)
+
+    def replan(
+        self,
+        states_q: Any,
+        states_qd: Any,
+        remaining_time: float,
+        goals: Any,
+        *,
+        targets: Any = None,
+        reference: Any = None,
+    ) -> np.ndarray:
+        """The rest of a reach from a moving state: reference accelerations of the
+        remaining steps of the policy's grid (closed-loop correction).
+
+        Parameters
+        ----------
+        states_q, states_qd
+            ``(G, N)`` measured angles and velocities at ``T - remaining_time``.
+        remaining_time
+            Time left (s), a multiple of ``dt`` of at least ``3 dt``.
+        goals
+            ``(G, p)``.
+        targets
+            ``(G, N)`` the posture to end at (the reach's :meth:`kinematic_target`);
+            default: the kinematic target of a reach from ``states_q``.
+        reference
+            The servo reference being executed
+            (:class:`rtla.rollout.closed_loop.Reference`: its state now and remaining
+            accelerations ``(G, K, N)``). Given, the new plan continues it (from its
+            state, the servos' tracking error kept): its accelerations plus a segment
+            from rest to rest that moves its end by :meth:`reference_offset`. None: the
+            plan restarts at the measured state and ends at rest at
+            :meth:`segment_targets` (:func:`rtla.rollout.segments.segment_accelerations`).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(G, K, N)`` with ``K = remaining_time / dt``, integrated like the policy
+            from the reference's state (``reference``) or the measured one. From rest
+            with the whole duration left and no reference it is the open-loop plan: the
+            accelerations of :meth:`predict` at ``t_1..t_M``.
+        """
+        basis = self.settings.basis()
+        goals, q, single = self.prepare(goals, states_q)
+        qd = finite_array(states_qd, "state velocity", last_dim=self.n_joints)
+        qd = np.broadcast_to(qd.reshape(-1, self.n_joints), q.shape)
+        ratio = float(remaining_time) / basis.step
+        steps = round(ratio) if np.isfinite(ratio) else -1
+        if abs(ratio - steps) > 1e-6 or not 3 <= steps <= basis.n_steps:
+            raise ConfigurationError(
+                f"remaining_time must be a multiple of dt = {basis.step:g} s between "
+                f"{3 * basis.step:g} and {basis.duration:g} s, got {remaining_time!r}"
+            )
+        if reference is None and steps == basis.n_steps and not np.any(qd):
+            plans = basis.accelerations(self.predict(goals, q))[:, 1:]
+            return plans[0] if single else plans
+        wanted = self.kinematic_target(goals, q) if targets is None else targets
+        wanted = np.broadcast_to(np.asarray(wanted, dtype=float), q.shape)
+        if reference is None:
+            ends = self.segment_targets(q, qd, steps, wanted)
+            plans = segment_accelerations(q, qd, ends, steps, basis.step)
+        else:
+            offset = self.reference_offset(q, qd, reference, steps, wanted)
+            rest = np.zeros_like(offset)
+            plans = reference.accelerations + segment_accelerations(
+                rest, rest, offset, steps, basis.step
+            )
+        return plans[0] if single else plans
 
     # --------------------------------------------------------- compatibility
     def check_compatible(self, arm: Arm | str, settings: ReachSettings | None = None) -> None:

@@ -34,11 +34,17 @@ from rtla.arms.base import Arm
 from rtla.errors import ConfigurationError
 from rtla.rollout.base import Rollout
 from rtla.rollout.kinematic import ClosedFormRollout
-from rtla.rtm.amortised.network import MLP, Adam, one_cycle_learning_rate
+from rtla.rollout.segments import integrate_segment
+from rtla.rtm.amortised.network import MLP
 from rtla.rtm.base import ReachTaskModel, register_model
+from rtla.rtm.segment_lag import SegmentLag, fit_mlp
+from rtla.rtm.segment_training import fit_segment_lag
 from rtla.sampling import sample_goals
 from rtla.task import ReachSettings
 
+#: Plan profiles of the commands: minimum effort (ends at its peak velocity; the
+#: default, and that of every file without the key) or rest to rest (ends at rest).
+PROFILES = ("minimum_effort", "rest_to_rest")
 #: Roll-outs per simulator call while babbling (bounds the memory of a dynamic roll-out).
 SLICE = 1024
 #: Called after every babbling round with (round, rounds, record dict).
@@ -58,6 +64,10 @@ class ServoCorrectedRTM(ReachTaskModel):
         Babbling rounds, executed roll-outs per round, exploration noise of the first
         round (rad, halved every round), width of the correction's two hidden layers and
         its gradient steps per fit.
+    profile
+        The commands' plan profile, one of :data:`PROFILES`: ``"minimum_effort"``
+        (:attr:`ClosedFormRollout.minimum_effort_profile`) or ``"rest_to_rest"``
+        (:attr:`ClosedFormRollout.rest_to_rest_profile`, ends at rest).
     """
 
     kind = "servo_corrected"
@@ -73,8 +83,12 @@ class ServoCorrectedRTM(ReachTaskModel):
         noise: float = 0.05,
         hidden: int = 128,
         steps: int = 3000,
+        profile: str = "minimum_effort",
     ) -> None:
         super().__init__(arm, settings)
+        if profile not in PROFILES:
+            raise ConfigurationError(f"profile must be {' or '.join(PROFILES)}, got {profile!r}")
+        self.profile = profile
         self.base = base
         self.rounds = integer(rounds, "rounds", minimum=1)
         self.samples = integer(samples, "samples", minimum=10)
@@ -82,9 +96,16 @@ class ServoCorrectedRTM(ReachTaskModel):
         self.hidden = integer(hidden, "hidden", minimum=1)
         self.steps = integer(steps, "steps", minimum=1)
         self.closed = ClosedFormRollout(self.settings.basis())
+        self._profile = (
+            self.closed.minimum_effort_profile
+            if profile == "minimum_effort"
+            else self.closed.rest_to_rest_profile
+        )
         self.network: MLP | None = None
         self.scales: dict[str, np.ndarray] = {}
         self.history: list[dict[str, float]] = []
+        #: The servos' lag on closed-loop segments (:meth:`fit_segments`); None: not learnt.
+        self.segments: SegmentLag | None = None
 
     # --------------------------------------------------------------- the map
     @property
@@ -109,30 +130,21 @@ class ServoCorrectedRTM(ReachTaskModel):
         thetas = self.base.predict(goals, starts)
         return self.closed.final_configuration(thetas, starts) - starts
 
+    def kinematic_target(self, goals: Any, starts: Any = None) -> np.ndarray:
+        """The base model's final posture ``q0 + d*`` (where the goal is reached)."""
+        goals, starts, single = self.prepare(goals, starts)
+        target = starts + self.wanted_moves(goals, starts)
+        return target[0] if single else target
+
     def _predict(self, goals: np.ndarray, starts: np.ndarray) -> np.ndarray:
         if not self.is_fitted:
             raise ConfigurationError("the servo correction is not fitted: call fit() first")
         moves = self.wanted_moves(goals, starts)
-        return self.closed.thetas_for_moves(moves + self.correction(starts, moves))
+        return self.closed.thetas_for_moves(moves + self.correction(starts, moves), self._profile)
 
     # ------------------------------------------------------------- learning
     def _fit_network(self, inputs: np.ndarray, targets: np.ndarray, seed: int) -> None:
-        rng = np.random.default_rng(seed)
-        mean, scale = inputs.mean(axis=0), inputs.std(axis=0) + 1e-6
-        output_scale = targets.std(axis=0) + 1e-9
-        self.scales = {"input_mean": mean, "input_scale": scale, "output_scale": output_scale}
-        x = ((inputs - mean) / scale).astype(np.float32)
-        y = (targets / output_scale).astype(np.float32)
-        network = MLP.initialise([x.shape[1], self.hidden, self.hidden, y.shape[1]], rng, 0.1)
-        optimiser = Adam(network.weights)
-        batch = min(1024, x.shape[0])
-        for step in range(self.steps):
-            rows = rng.integers(0, x.shape[0], batch)
-            out, cache = network.forward(x[rows], keep=True)
-            grads = network.backward((2.0 / batch) * (out - y[rows]), cache)
-            rate = one_cycle_learning_rate(step / self.steps, 3e-3, 0.05, 0.02)
-            optimiser.step(network.weights, grads, rate)
-        self.network = network
+        self.network, self.scales = fit_mlp(inputs, targets, self.hidden, self.steps, seed)
 
     def fit(
         self,
@@ -172,7 +184,7 @@ class ServoCorrectedRTM(ReachTaskModel):
             noise = self.noise / 2**round_index
             command = moves + self.correction(starts, moves)
             command = command + rng.normal(scale=noise, size=command.shape)
-            plans = self.closed.thetas_for_moves(command)
+            plans = self.closed.thetas_for_moves(command, self._profile)
             executed = np.concatenate(  # slices: a simulator keeps every physics step
                 [
                     rollout.final_configuration(plans[i : i + SLICE], starts[i : i + SLICE])
@@ -197,6 +209,88 @@ class ServoCorrectedRTM(ReachTaskModel):
                 progress(round_index + 1, self.rounds, record)
         return self
 
+    # ------------------------------------------------------------ closed loop
+    def segment_targets(
+        self, states_q: np.ndarray, states_qd: np.ndarray, steps: int, targets: np.ndarray
+    ) -> np.ndarray:
+        """The end of a segment plan from the moving states that the servos turn into
+        ``targets``: ``q_S + d + c(q_S, q'_S, tau, d)`` with ``d = targets - q_S`` once
+        :meth:`fit_segments` has learnt the segments' lag, else ``targets``."""
+        if self.segments is None or self.segments.origin != "state":
+            return targets
+        moves = targets - states_q
+        remaining = steps * self.settings.dt
+        return states_q + moves + self.segments(states_q, states_qd, remaining, moves)
+
+    def reference_offset(
+        self,
+        states_q: np.ndarray,
+        states_qd: np.ndarray,
+        reference: Any,
+        steps: int,
+        targets: np.ndarray,
+    ) -> np.ndarray:
+        """How far to move the end of the servo reference being executed: none until
+        the lag of its continuation is learnt (the open-loop plan is right for the
+        nominal arm)."""
+        if self.segments is None or self.segments.origin != "reference":
+            return np.zeros_like(targets)
+        dt = self.settings.dt
+        planned_end = integrate_segment(reference.q, reference.qd, reference.accelerations, dt)
+        features = (reference.q, reference.qd, planned_end[0][:, -1])
+        moves = targets - states_q
+        return self.segments(states_q, states_qd, steps * dt, moves, features)
+
+    @property
+    def replan_origin(self) -> str:  # type: ignore[override]
+        """Where a re-plan's reference starts: the learnt segments' origin (``"state"``
+        without them)."""
+        return "state" if self.segments is None else self.segments.origin
+
+    def fit_segments(
+        self,
+        rollout: Rollout,
+        every: float,
+        *,
+        origin: str = "reference",
+        rounds: int = 3,
+        samples: int = 2000,
+        noise: float = 0.05,
+        seed: int | np.random.Generator | None = 0,
+        progress: CorrectionProgress | None = None,
+    ) -> ServoCorrectedRTM:
+        """Learn the servos' lag on closed-loop segments re-planned every ``every`` s
+        (:mod:`rtla.rtm.segment_lag`) from segments simulated by ``rollout`` (MuJoCo,
+        servo controller) from the states this model's closed-loop reaches visit.
+
+        Parameters
+        ----------
+        rollout
+            The executing roll-out (nominal or perturbed).
+        every
+            The re-plan interval the segments are learnt at (s).
+        origin
+            ``"reference"``: learn the offset of the executed reference's end (it is
+            continued, the servos' tracking error kept); ``"state"``: learn the
+            correction of a segment that restarts at the measured state.
+        rounds, samples, noise
+            Babbling rounds, reaches per round (each gives one segment per re-plan
+            instant) and the first round's exploration noise (rad, halved each round).
+        seed
+            Seed of the goals and the noise.
+        progress
+            Called after every round.
+        """
+        if not self.is_fitted:
+            raise ConfigurationError("fit the servo correction before its segments")
+        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        if origin not in ("reference", "state"):
+            raise ConfigurationError(f"origin must be reference or state, got {origin!r}")
+        lag = SegmentLag(self.hidden, self.steps, origin)
+        self.segments = lag
+        fit_segment_lag(self, lag, rollout, every, rounds, samples, noise, rng, progress)
+        return self
+
     # ------------------------------------------------------------- storage
     def arrays(self) -> dict[str, np.ndarray]:
         if not self.is_fitted:
@@ -205,6 +299,8 @@ class ServoCorrectedRTM(ReachTaskModel):
         out = {f"base.{name}": value for name, value in self.base.arrays().items()}
         out.update({f"correction.w{i}": w for i, w in enumerate(self.network.weights)})
         out.update({f"correction.{name}": value for name, value in self.scales.items()})
+        if self.segments is not None:
+            out.update(self.segments.arrays("segments"))
         return out
 
     def config(self) -> dict[str, Any]:
@@ -217,8 +313,10 @@ class ServoCorrectedRTM(ReachTaskModel):
             "noise": self.noise,
             "hidden": self.hidden,
             "steps": self.steps,
+            "profile": self.profile,
             "layers": len(self.network.weights) // 2 if self.network is not None else 0,
             "history": self.history,
+            **({} if self.segments is None else {"segments": self.segments.config()}),
         }
 
     @classmethod
@@ -236,6 +334,7 @@ class ServoCorrectedRTM(ReachTaskModel):
             base_arrays = {k[5:]: v for k, v in arrays.items() if k.startswith("base.")}
             base = base_class.from_config(config["base_config"], base_arrays, arm, settings)
             options = {k: config[k] for k in ("rounds", "samples", "noise", "hidden", "steps")}
+            options["profile"] = str(config.get("profile", "minimum_effort"))  # added later
             layers = int(config["layers"])
             weights = [
                 np.asarray(arrays[f"correction.w{i}"], dtype=np.float32) for i in range(2 * layers)
@@ -244,10 +343,12 @@ class ServoCorrectedRTM(ReachTaskModel):
                 name: np.asarray(arrays[f"correction.{name}"], dtype=float)
                 for name in ("input_mean", "input_scale", "output_scale")
             }
+            segments = config.get("segments")  # added with closed-loop re-planning
+            lag = None if segments is None else SegmentLag.from_config(segments, arrays, "segments")
         except (KeyError, TypeError, ValueError) as error:
             raise ConfigurationError(f"servo-corrected model file is incomplete: {error}") from None
         model = cls(arm, settings, base=base, **options)
-        model.network, model.scales = MLP(weights), scales
+        model.network, model.scales, model.segments = MLP(weights), scales, lag
         model.history = list(config.get("history", []))
         return model
 

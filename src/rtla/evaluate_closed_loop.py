@@ -1,0 +1,70 @@
+"""Closed-loop figures of a reach task model: its reaches re-planned during execution.
+
+:func:`closed_loop_metrics` executes a model's reaches with
+:func:`rtla.rollout.closed_loop.closed_loop_reaches` (re-planned every ``DT`` s from the
+simulated state) and reports what ``rtla evaluate --replan-every DT`` prints: success
+within R_c, median / p95 / max distance, the time per goal of the whole execution and
+of the re-plans (batched, and one goal alone).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from rtla.rollout.closed_loop import ClosedLoopRun, closed_loop_reaches
+from rtla.rtm.base import ReachTaskModel
+
+
+def closed_loop_metrics(
+    model: ReachTaskModel,
+    rollout: Any,
+    goals: np.ndarray,
+    starts: np.ndarray,
+    every: float,
+    radius: float,
+) -> tuple[dict[str, Any], np.ndarray, ClosedLoopRun]:
+    """Metrics of the closed-loop reaches (the ``closed_loop`` entry of
+    :func:`rtla.evaluate.evaluate_model`), each goal's final distance ``(G,)`` and the
+    run itself."""
+    started = time.perf_counter()
+    run = closed_loop_reaches(model, rollout, goals, starts, every)
+    elapsed = time.perf_counter() - started
+    distance = np.linalg.norm(model.arm.forward(run.final_configuration) - goals, axis=-1)
+    g, replans = len(goals), len(run.replan_steps)
+    metrics: dict[str, Any] = {
+        "success_rate": float(np.mean(distance < radius)),
+        "median_distance_m": float(np.median(distance)),
+        "p95_distance_m": float(np.quantile(distance, 0.95)),
+        "max_distance_m": float(np.max(distance)),
+        "replan_every_s": float(every),
+        "replans": replans,
+        "time_per_goal_s": elapsed / g,
+        "replan_time_per_goal_s": float(sum(run.replan_seconds)) / (g * replans),
+        "single_replan_time_s": single_replan_time(model, run, goals, starts),
+    }
+    return metrics, distance, run
+
+
+def single_replan_time(
+    model: ReachTaskModel,
+    run: ClosedLoopRun,
+    goals: np.ndarray,
+    starts: np.ndarray,
+    count: int = 50,
+) -> float:
+    """Median time (s) of one goal's re-plan at the run's first re-plan instant."""
+    k = run.replan_steps[0]
+    remaining = float(run.t[-1] - run.t[k])
+    targets = model.kinematic_target(goals[:count], starts[:count])
+    times = []
+    for i in range(min(count, len(goals))):
+        started = time.perf_counter()
+        model.replan(run.q[i, k], run.qd[i, k], remaining, goals[i], targets=targets[i])
+        times.append(time.perf_counter() - started)
+    return float(np.median(times))
+
+
+__all__ = ["closed_loop_metrics", "single_replan_time"]
