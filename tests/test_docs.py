@@ -318,10 +318,21 @@ def test_evaluate_json_fields(small_model):
         "--out",
         str(out.parent / "evaluation"),
     )
-    assert sorted(data) == sorted(documented_fields("evaluate"))
+    assert sorted({*data, "closed_loop"}) == sorted(documented_fields("evaluate"))
     metrics = documented_fields("evaluate.one_shot")
     assert sorted(data["one_shot"]) == sorted(metrics)
     assert set(metrics) < set(data["refined"]) and set(metrics) < set(data["scratch"])
+
+
+@pytest.mark.skipif(importlib.util.find_spec("mujoco") is None, reason="needs the extra mujoco")
+def test_evaluate_closed_loop_json_fields(small_model):
+    out, _ = small_model
+    data = run_json(
+        "evaluate", str(out), "--n", "3", "--no-scratch", "--no-plots", "--simulator",
+        "mujoco", "--replan-every", "0.2", "--out", str(out.parent / "closed"),
+    )  # fmt: skip
+    assert "closed_loop" in data and set(data) <= set(documented_fields("evaluate"))
+    assert sorted(data["closed_loop"]) == sorted(documented_fields("evaluate.closed_loop"))
 
 
 def test_predict_json_fields(small_model):
@@ -344,7 +355,16 @@ def test_predict_json_fields(small_model):
         "trajectory_csv",
         "trajectory_files",
     }
-    assert sorted(fields) == sorted(documented_fields("predict.predictions"))
+    assert sorted({*fields, "closed_loop"}) == sorted(documented_fields("predict.predictions"))
+    if importlib.util.find_spec("mujoco") is not None:
+        closed = run_json(
+            "predict", str(out), "--goal", "0.4", "0.5", "--simulator", "mujoco",
+            "--replan-every", "0.2", "--out", str(out.parent / "closed_predicted"),
+        )  # fmt: skip
+        added = set(closed["predictions"][0]) - set(data["predictions"][0])
+        assert added == {"closed_loop", "trajectory_csv"}
+        record = closed["predictions"][0]["closed_loop"]
+        assert sorted(record) == sorted(documented_fields("predict.predictions.closed_loop"))
 
 
 def test_check_json_fields(tmp_path):
