@@ -35,6 +35,7 @@ DEMO_TARGETS := demo-reach
 DEMO_TARGETS += demo-pdff
 DEMO_TARGETS += demo-babble
 DEMO_TARGETS += demo-robot
+DEMO_TARGETS += demo-closed-loop
 
 .PHONY: help venv install install-test demo $(DEMO_TARGETS) test docs lint format bench clean distclean
 
@@ -90,6 +91,15 @@ demo-robot: $(VENV)/.installed-robots
 	$(RTLA) reach --arm panda --goal 0.5 0.2 0.4 --seed 0 --out $(DEMO_DIR)/reach-panda
 	$(RTLA) reach --arm panda --goal 0.5 0.2 0.4 --seed 0 --simulator mujoco \
 		--out $(DEMO_DIR)/reach-panda-mujoco
+
+# Closed-loop correction on the Panda in MuJoCo: a small servo-corrected model (about a
+# minute of training), then one reach on a perturbed arm (masses, damping and servo gains
+# off the model's), executed open loop and re-planned every 0.1 s from the simulated state.
+demo-closed-loop: $(VENV)/.installed-robots
+	rm -rf $(DEMO_DIR)/model-panda-closed-loop
+	$(PY) examples/closed_loop_panda.py $(DEMO_DIR)/model-panda-closed-loop panda 1.0
+	$(RTLA) predict $(DEMO_DIR)/model-panda-closed-loop --goal 0.5 0.2 0.4 --simulator mujoco \
+		--perturb 1 --replan-every 0.1 --out $(DEMO_DIR)/model-panda-closed-loop/prediction
 
 # Proximodistal freeing of joints: three arms and the decay control side by side.
 demo-pdff: $(VENV)/.installed

@@ -105,7 +105,7 @@ def benchmark_arm(label: str, arguments: argparse.Namespace, n_goals: int) -> di
         distances[f"{name}_closed"] = distance
         out[f"{name}_open_loop"] = metrics(distances[f"{name}_open"], radius)
         out[f"{name}_closed_loop"] = {**metrics(distance, radius), **closed}
-        if name == "nominal":
+        if name == "nominal" and arguments.refine:
             refined = refine(thetas, task, 10, seed=3, space="theta")
             out["nominal_refined_10"] = metrics(task.distance(refined.theta), radius)
     started = time.perf_counter()
@@ -157,7 +157,8 @@ def markdown(report: dict) -> str:
         "held-out area-uniform goals per arm, default start, R_c = 1 % of the reach, PD "
         "servos with the default gains. Servo-corrected model (profile "
         f"`{report['profile']}`) with its closed-loop segments learnt on perturbed arms "
-        f"(origin `{report['origin']}`), re-planned every {report['every']:g} s. "
+        f"(origin `{report['origin']}`), re-planned every {report['every']:g} s; amortised "
+        f"base of {report['base_steps']} steps, {report['samples']} roll-outs per round. "
         "Perturbed: every goal on its own copy of the model (masses and inertias x "
         "U(0.8, 1.2), damping x U(0.5, 2), servo gains x U(0.8, 1.2); seed 7).",
         "",
@@ -176,9 +177,10 @@ def markdown(report: dict) -> str:
     for arm in report["arms"]:
         t = arm["training_time_s"]
         closed = arm["nominal_closed_loop"]
+        refined = cell(arm["nominal_refined_10"]) if "nominal_refined_10" in arm else "-"
         lines.append(
             f"| {arm['arm']} | {arm['duration_s']:g} s | {cell(arm['nominal_open_loop'])} "
-            f"| {cell(closed)} | {cell(arm['nominal_refined_10'])} "
+            f"| {cell(closed)} | {refined} "
             f"| {cell(arm['perturbed_open_loop'])} | {cell(arm['perturbed_closed_loop'])} "
             f"| {t['base']:.0f} + {t['correction']:.0f} + {t['segments']:.0f} s "
             f"| {arm['query_single_ms']:.2f} ms "
@@ -190,7 +192,8 @@ def markdown(report: dict) -> str:
         "",
         "Cells: success within R_c (median / p95 distance). Load: 1-minute load average "
         "at the end of training / of the timing (2 cores, shared). Targets (issue 9): "
-        "one-shot >= 99 % nominal, 100 % with <= 10 refinement updates, >= 95 % perturbed "
+        "one-shot >= 99 % nominal, 100 % with <= 10 refinement updates (`--refine`; "
+        "`bench_dynamic.py` measures it), >= 95 % perturbed "
         "open loop, >= 99 % perturbed closed loop, one re-plan <= 1 ms, query <= 0.5 ms, "
         "training <= 30 min.",
         "",
@@ -205,9 +208,12 @@ def main() -> None:
     parser.add_argument("--every", type=float, default=0.1)
     parser.add_argument("--profile", default="minimum_effort")
     parser.add_argument("--origin", default="reference")
+    parser.add_argument("--refine", action="store_true", help="also 10 refinement updates")
+    parser.add_argument("--base-steps", type=int, default=None, help="amortised steps")
     arguments = parser.parse_args()
     n_goals = 100 if arguments.quick else 500
-    arguments.base_steps = 1500 if arguments.quick else rtla.rtm.AmortisedSettings().steps
+    if arguments.base_steps is None:
+        arguments.base_steps = 1500 if arguments.quick else rtla.rtm.AmortisedSettings().steps
     arguments.samples = 1500 if arguments.quick else 4000
     measured = [benchmark_arm(a, arguments, n_goals) for a in arguments.arms.split(",")]
     previous = RESULTS / "closed_loop.json"
@@ -225,6 +231,8 @@ def main() -> None:
         "every": arguments.every,
         "profile": arguments.profile,
         "origin": arguments.origin,
+        "base_steps": arguments.base_steps,
+        "samples": arguments.samples,
         "arms": arms,
     }
     figure(arms)

@@ -72,7 +72,9 @@ def test_predict_executes_in_closed_loop_and_writes_the_trajectory(tmp_path):
     distance = np.linalg.norm(_fk(closed["final_q"]) - np.array([0.4, 0.5]))
     assert abs(closed["final_distance_m"] - distance) < 1e-12
     table = np.genfromtxt(closed["trajectory_csv"], delimiter=",", names=True)
-    np.testing.assert_allclose([table["q1"][-1], table["q2"][-1], table["q3"][-1]], closed["final_q"])
+    np.testing.assert_allclose(
+        [table["q1"][-1], table["q2"][-1], table["q3"][-1]], closed["final_q"]
+    )
     np.testing.assert_allclose(table["t"][-1], rtla.ReachSettings().duration)
     # the open-loop record is still there, unchanged in meaning
     assert "final_distance_m" in prediction and "theta" in prediction
