@@ -210,11 +210,13 @@ def main() -> None:
     parser.add_argument("--origin", default="reference")
     parser.add_argument("--refine", action="store_true", help="also 10 refinement updates")
     parser.add_argument("--base-steps", type=int, default=None, help="amortised steps")
+    parser.add_argument("--samples", type=int, default=None, help="roll-outs per round")
     arguments = parser.parse_args()
     n_goals = 100 if arguments.quick else 500
     if arguments.base_steps is None:
         arguments.base_steps = 1500 if arguments.quick else rtla.rtm.AmortisedSettings().steps
-    arguments.samples = 1500 if arguments.quick else 4000
+    if arguments.samples is None:
+        arguments.samples = 1500 if arguments.quick else 4000
     measured = [benchmark_arm(a, arguments, n_goals) for a in arguments.arms.split(",")]
     previous = RESULTS / "closed_loop.json"
     arms = measured

@@ -176,3 +176,40 @@ def test_bad_remaining_times_are_refused():
     for remaining in (0.03, 0.04, 0.6, float("nan")):
         with pytest.raises(ConfigurationError, match="remaining_time"):
             model.replan(ARM3.default_start(), np.zeros(3), remaining, np.array([0.4, 0.5]))
+
+
+@pytest.mark.parametrize("origin", ["reference", "state"])
+def test_learnt_segments_are_saved_and_replan_the_same_after_loading(origin, tmp_path):
+    from rtla.rtm import save_model
+
+    model = load_model(OLD_SERVO / "planar_3dof")  # small: hidden 16, 100 steps
+    basis = model.settings.basis()
+    arms = MujocoRollout.for_arm(ARM3, basis, perturbation=11)
+    model.fit_segments(arms, 0.2, origin=origin, rounds=2, samples=30, seed=4)
+    assert model.replan_origin == origin and len(model.segments.history) == 2
+    save_model(model, tmp_path / "m")
+    loaded = load_model(tmp_path / "m")
+    assert loaded.segments.origin == origin and loaded.segments.every == 0.2
+    goals = np.array([[0.4, 0.5], [-0.3, 0.6]])
+    starts = np.broadcast_to(ARM3.default_start(), (2, 3)).copy()
+    np.testing.assert_array_equal(loaded.predict(goals, starts), model.predict(goals, starts))
+    run = closed_loop_reaches(model, arms, goals, starts, 0.2)
+    again = closed_loop_reaches(loaded, arms, goals, starts, 0.2)
+    np.testing.assert_array_equal(again.q, run.q)
+    # a single goal's re-plan is the batch's first row
+    now = run.references[10]
+    targets = model.kinematic_target(goals, starts)
+    reference = None if origin == "state" else now
+    batch = model.replan(
+        run.q[:, 10], run.qd[:, 10], 0.3, goals, targets=targets, reference=reference
+    )
+    one = None if origin == "state" else Reference(now.q[0], now.qd[0], now.accelerations[0])
+    single = model.replan(
+        run.q[0, 10], run.qd[0, 10], 0.3, goals[0], targets=targets[0], reference=one
+    )
+    np.testing.assert_allclose(single, batch[0], rtol=1e-5, atol=1e-9)
+    origin_q = run.q[:, 10] if origin == "state" else now.q
+    origin_qd = run.qd[:, 10] if origin == "state" else now.qd
+    angles, velocities = integrate_segment(origin_q, origin_qd, batch, basis.step)
+    # what was executed until the next re-plan, at step 20
+    np.testing.assert_allclose(run.reference[:, 10:20], angles[:, :10], atol=1e-9)

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from rtla.rollout.closed_loop import ClosedLoopRun, closed_loop_reaches
+from rtla.rollout.closed_loop import ClosedLoopRun, Reference, closed_loop_reaches
 from rtla.rtm.base import ReachTaskModel
 
 
@@ -55,14 +55,20 @@ def single_replan_time(
     starts: np.ndarray,
     count: int = 50,
 ) -> float:
-    """Median time (s) of one goal's re-plan at the run's first re-plan instant."""
+    """Median time (s) of one goal's re-plan at the run's first re-plan instant (as the
+    closed loop asks it: continuing the reference for a ``"reference"`` model)."""
     k = run.replan_steps[0]
     remaining = float(run.t[-1] - run.t[k])
     targets = model.kinematic_target(goals[:count], starts[:count])
+    now = run.references[k]
+    continued = model.replan_origin == "reference"
     times = []
     for i in range(min(count, len(goals))):
+        reference = Reference(now.q[i], now.qd[i], now.accelerations[i]) if continued else None
         started = time.perf_counter()
-        model.replan(run.q[i, k], run.qd[i, k], remaining, goals[i], targets=targets[i])
+        model.replan(
+            run.q[i, k], run.qd[i, k], remaining, goals[i], targets=targets[i], reference=reference
+        )
         times.append(time.perf_counter() - started)
     return float(np.median(times))
 

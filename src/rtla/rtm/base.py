@@ -244,7 +244,7 @@ class ReachTaskModel(ABC):
         ends at ``q_S + (r_T - r_S)``; a model of the servos' lag knows better."""
         planned_end = integrate_segment(
             reference.q, reference.qd, reference.accelerations, self.settings.dt
-        )[0][:, -1]
+        )[0][..., -1, :]
         return targets - (states_q + planned_end - reference.q)
 
     def replan(

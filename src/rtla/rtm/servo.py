@@ -237,7 +237,7 @@ class ServoCorrectedRTM(ReachTaskModel):
             return np.zeros_like(targets)
         dt = self.settings.dt
         planned_end = integrate_segment(reference.q, reference.qd, reference.accelerations, dt)
-        features = (reference.q, reference.qd, planned_end[0][:, -1])
+        features = (reference.q, reference.qd, planned_end[0][..., -1, :])
         moves = targets - states_q
         return self.segments(states_q, states_qd, steps * dt, moves, features)
 
