@@ -90,6 +90,8 @@ def benchmark_arm(label: str, arguments: argparse.Namespace, n_goals: int) -> di
         "profile": arguments.profile,
         "origin": arguments.origin,
         "replan_every_s": arguments.every,
+        "base_steps": arguments.base_steps,
+        "samples": arguments.samples,
         "training_time_s": times,
         "load_during_training": load(),
     }
@@ -157,15 +159,14 @@ def markdown(report: dict) -> str:
         "held-out area-uniform goals per arm, default start, R_c = 1 % of the reach, PD "
         "servos with the default gains. Servo-corrected model (profile "
         f"`{report['profile']}`) with its closed-loop segments learnt on perturbed arms "
-        f"(origin `{report['origin']}`), re-planned every {report['every']:g} s; amortised "
-        f"base of {report['base_steps']} steps, {report['samples']} roll-outs per round. "
+        f"(origin `{report['origin']}`), re-planned every {report['every']:g} s. "
         "Perturbed: every goal on its own copy of the model (masses and inertias x "
         "U(0.8, 1.2), damping x U(0.5, 2), servo gains x U(0.8, 1.2); seed 7).",
         "",
         "| arm | T | nominal, open loop | nominal, closed loop | nominal + 10 updates | "
         "perturbed, open loop | perturbed, closed loop | training (base + correction + "
-        "segments) | query single | one re-plan single / batched per goal | load |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "segments) | budget | query single | one re-plan single / batched per goal | load |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
 
     def cell(m: dict) -> str:
@@ -183,6 +184,7 @@ def markdown(report: dict) -> str:
             f"| {cell(closed)} | {refined} "
             f"| {cell(arm['perturbed_open_loop'])} | {cell(arm['perturbed_closed_loop'])} "
             f"| {t['base']:.0f} + {t['correction']:.0f} + {t['segments']:.0f} s "
+            f"| {arm.get('base_steps', '?')} steps, {arm.get('samples', '?')} / round "
             f"| {arm['query_single_ms']:.2f} ms "
             f"| {1e3 * closed['single_replan_time_s']:.2f} / "
             f"{1e3 * closed['replan_time_per_goal_s']:.3f} ms "
@@ -190,7 +192,9 @@ def markdown(report: dict) -> str:
         )
     lines += [
         "",
-        "Cells: success within R_c (median / p95 distance). Load: 1-minute load average "
+        "Cells: success within R_c (median / p95 distance). Budget: gradient steps of "
+        "the amortised base model and roll-outs per round of the servo correction (half "
+        "as many reaches per round for the segments). Load: 1-minute load average "
         "at the end of training / of the timing (2 cores, shared). Targets (issue 9): "
         "one-shot >= 99 % nominal, 100 % with <= 10 refinement updates (`--refine`; "
         "`bench_dynamic.py` measures it), >= 95 % perturbed "
