@@ -210,6 +210,6 @@ def test_learnt_segments_are_saved_and_replan_the_same_after_loading(origin, tmp
     np.testing.assert_allclose(single, batch[0], rtol=1e-5, atol=1e-9)
     origin_q = run.q[:, 10] if origin == "state" else now.q
     origin_qd = run.qd[:, 10] if origin == "state" else now.qd
-    angles, velocities = integrate_segment(origin_q, origin_qd, batch, basis.step)
+    angles = integrate_segment(origin_q, origin_qd, batch, basis.step)[0]
     # what was executed until the next re-plan, at step 20
     np.testing.assert_allclose(run.reference[:, 10:20], angles[:, :10], atol=1e-9)
