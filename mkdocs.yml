@@ -68,7 +68,6 @@ nav:
       - MuJoCo: benchmarks/mujoco.md
       - Models in MuJoCo: benchmarks/dynamic.md
       - Babbling in MuJoCo: benchmarks/dynamic_babble.md
-      - Closed loop in MuJoCo: benchmarks/closed_loop.md
       - Robot limits: benchmarks/limits.md
       - Autodiff: benchmarks/autodiff.md
       - Self-collision: benchmarks/collision.md
