@@ -33,7 +33,15 @@ def fit_mlp(
     rng = np.random.default_rng(seed)
     mean, scale = inputs.mean(axis=0), inputs.std(axis=0) + 1e-6
     output_scale = targets.std(axis=0) + 1e-9
-    scales = {"input_mean": mean, "input_scale": scale, "output_scale": output_scale}
+    scales = {
+        "input_mean": mean,
+        "input_scale": scale,
+        "output_scale": output_scale,
+        # the range of the corrections seen: a prediction is held inside it (an MLP
+        # extrapolates badly: 0.13 rad at a Panda's last re-plan, a 94 mm miss)
+        "output_low": targets.min(axis=0),
+        "output_high": targets.max(axis=0),
+    }
     x = ((inputs - mean) / scale).astype(np.float32)
     y = (targets / output_scale).astype(np.float32)
     network = MLP.initialise([x.shape[1], hidden, hidden, y.shape[1]], rng, 0.1)
@@ -100,7 +108,10 @@ class SegmentLag:
             return np.zeros_like(moves)
         raw = segment_features(q, qd, np.asarray(remaining), moves, reference)
         x = ((raw - self.scales["input_mean"]) / self.scales["input_scale"]).astype(np.float32)
-        return self.network.infer(x).astype(float) * self.scales["output_scale"]
+        out = self.network.infer(x).astype(float) * self.scales["output_scale"]
+        if "output_low" in self.scales:
+            out = np.clip(out, self.scales["output_low"], self.scales["output_high"])
+        return out
 
     def fit(self, inputs: np.ndarray, targets: np.ndarray, seed: int) -> None:
         """Fit to raw features (:func:`segment_features`) and corrections."""
@@ -142,6 +153,9 @@ class SegmentLag:
                 name: np.asarray(arrays[f"{prefix}.{name}"], dtype=float)
                 for name in ("input_mean", "input_scale", "output_scale")
             }
+            for name in ("output_low", "output_high"):  # absent from the first files
+                if f"{prefix}.{name}" in arrays:
+                    lag.scales[name] = np.asarray(arrays[f"{prefix}.{name}"], dtype=float)
         lag.every = None if config.get("every") is None else float(config["every"])
         lag.history = list(config.get("history", []))
         return lag

@@ -144,7 +144,9 @@ class ServoCorrectedRTM(ReachTaskModel):
 
     # ------------------------------------------------------------- learning
     def _fit_network(self, inputs: np.ndarray, targets: np.ndarray, seed: int) -> None:
-        self.network, self.scales = fit_mlp(inputs, targets, self.hidden, self.steps, seed)
+        self.network, scales = fit_mlp(inputs, targets, self.hidden, self.steps, seed)
+        # the open-loop correction is not clipped (its files and figures stay as they were)
+        self.scales = {k: scales[k] for k in ("input_mean", "input_scale", "output_scale")}
 
     def fit(
         self,
