@@ -9,8 +9,10 @@ and ``limits.md``. For each packaged robot, from its default start, on goals tha
 the forward kinematics of configurations drawn uniformly within the joint limits (every
 goal reachable):
 
-(a) PI^BB from scratch (rtla's defaults, one batched solve) and the default amortised
-    reach task model one-shot (trained on the task cost);
+(a) PI^BB from scratch (rtla's defaults, one batched solve: with position limits that
+    includes 4 restarts per goal in the same batch, ``PIBBSettings.restarts``), the
+    default amortised reach task model one-shot (trained on the task cost), and the
+    same refined by 10 posture-space PI^BB updates (``rtla evaluate --refine 10``);
 (b) each learnt reach time-scaled by ``--duration auto`` (:func:`rtla.execute.executable_reach`:
     the shortest duration at which every velocity, acceleration, jerk and effort limit
     holds, torques by MuJoCo inverse dynamics), resampled at 1 kHz and checked against
@@ -39,6 +41,15 @@ from rtla.arms.base import LIMIT_KINDS  # noqa: E402
 from rtla.execute import executable_reach  # noqa: E402
 from rtla.execute.dynamics import InverseDynamics  # noqa: E402
 from rtla.rtm.amortised import AmortisedSettings  # noqa: E402
+from rtla.rtm.refinement import refine  # noqa: E402
+
+#: Posture-space PI^BB updates of the "RTM + refine" learner (``rtla evaluate --refine``).
+REFINE_UPDATES = 10
+LEARNERS = {
+    "pibb": "PI^BB",
+    "rtm": "RTM one-shot",
+    "rtm_refined": f"RTM + refine {REFINE_UPDATES}",
+}
 
 
 def ruckig_duration(arm, start, final, final_velocity=None) -> float:
@@ -132,6 +143,11 @@ def benchmark_arm(name: str, n_goals: int, train_steps: int) -> dict:
                 task.radius,
             ),
             "solve_ms_per_goal": 1000 * pibb_seconds / n_goals,
+            "rollouts_per_goal": float(np.nanmax(solved.history["rollouts"], axis=0).mean()),
+            "restarts": rtla.PIBBSettings().restarts_for(
+                position_limits=task.limits is not None, from_scratch=True
+            ),
+            "load_average": os.getloadavg()[0],
         },
     }
     print(f"{name}: PI^BB {out['pibb']['every_limit_holds']:.1%} meet every limit", flush=True)
@@ -154,6 +170,23 @@ def benchmark_arm(name: str, n_goals: int, train_steps: int) -> dict:
         "training_time_s": training,
     }
     print(f"{name}: RTM {out['rtm']['every_limit_holds']:.1%} meet every limit", flush=True)
+    started = time.perf_counter()
+    refined = refine(thetas, task, REFINE_UPDATES, seed=2, space="posture")
+    refine_seconds = time.perf_counter() - started
+    out["rtm_refined"] = {
+        **judge(
+            arm,
+            task.settings,
+            starts,
+            refined.theta,
+            refined.final_configuration,
+            refined.final_distance,
+            task.radius,
+        ),
+        "refine_updates": REFINE_UPDATES,
+        "refine_ms_per_goal": 1000 * refine_seconds / n_goals,
+    }
+    print(f"{name}: RTM + refine {out['rtm_refined']['within_rc']:.1%} within R_c", flush=True)
     return out
 
 
@@ -201,14 +234,16 @@ def markdown(report: dict) -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for arm in report["arms"]:
-        for learner in ("pibb", "rtm"):
+        for learner in LEARNERS:
+            if learner not in arm:
+                continue
             r = arm[learner]
             per = " / ".join(f"{100 * r['holds_per_kind'][k]:.1f}" for k in LIMIT_KINDS)
             binding = ", ".join(
                 f"{k} {100 * v:.0f} %" for k, v in sorted(r["binding_limit_share"].items())
             )
             lines.append(
-                f"| {arm['arm']} | {'PI^BB' if learner == 'pibb' else 'RTM one-shot'} "
+                f"| {arm['arm']} | {LEARNERS[learner]} "
                 f"| {100 * r['within_rc']:.1f} % | {100 * r['within_5mm']:.1f} % "
                 f"| {100 * r['every_limit_holds']:.1f} % "
                 f"| {100 * r['every_limit_holds_and_within_rc']:.1f} % | {per} "
@@ -217,6 +252,18 @@ def markdown(report: dict) -> str:
                 f"| {r['ratio_to_ruckig_same_end_velocity_median']:.2f} | {binding} "
                 f"| {r['auto_duration_ms_per_reach']:.1f} |"
             )
+    lines += [
+        "",
+        "| robot | PI^BB restarts | roll-outs per goal | solve ms per goal (load average) |",
+    ]
+    lines += ["|---|---|---|---|"]
+    for arm in report["arms"]:
+        r = arm["pibb"]
+        lines.append(
+            f"| {arm['arm']} | {r.get('restarts', 0)} "
+            f"| {r.get('rollouts_per_goal', float('nan')):.0f} | {r['solve_ms_per_goal']:.1f} "
+            f"({r.get('load_average', float('nan')):.1f}) |"
+        )
     speed = report.get("check")
     if speed:
         lines += [

@@ -16,7 +16,8 @@ planar human arm and the Panda:
     distance, time per goal;
 (d) computed torque (``--computed-torque`` runs only this section and keeps the others'
     numbers in the results files): reaches learnt kinematically (PI^BB from scratch,
-    and the default amortised reach task model one-shot) on 500 held-out goals uniform
+    the default amortised reach task model one-shot, and the same refined by 10
+    posture-space PI^BB updates on the kinematic model) on 500 held-out goals uniform
     over the reachable set (human arm at T = 0.5 s, Panda at T = 1 s), executed in
     MuJoCo with the servos and with computed torque: success within R_c, median and
     p95 distance to the goal, median and p95 distance of the simulated hand from the
@@ -53,6 +54,8 @@ ARMS = ("human", "panda")
 TORQUE_DURATION = {"human": 0.5, "panda": 1.0}
 #: Time scalings tried for plans whose feed-forward torque exceeds the effort limits.
 SCALINGS = (1.1, 1.25, 1.5, 1.75, 2.0, 2.5, 3.0, 4.0)
+#: Posture-space refinement updates of the "amortised_refined" reaches of section (d).
+REFINE_UPDATES = 10
 
 
 def _goals(arm, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -196,9 +199,13 @@ def torque_transfer(name: str, n_goals: int, seed: int = 0, steps: int | None = 
     training_s = time.perf_counter() - started
     goals, starts = heldout_goals(model, n_goals, seed)
     task = rtla.ReachTask(arm, goals, starts, settings=settings)
+    predicted = model.predict(goals, starts)
     learnt = {
         "pibb": rtla.solve(task, seed=seed).theta,
-        "amortised": model.predict(goals, starts),
+        "amortised": predicted,
+        # the kinematic model's own precision: 10 posture-space PI^BB updates
+        # (``rtla evaluate --refine 10``), still learnt on the kinematic model only
+        "amortised_refined": refine(predicted, task, REFINE_UPDATES, seed=seed + 1).theta,
     }
     out = {
         "n_goals": n_goals,

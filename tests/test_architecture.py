@@ -68,6 +68,8 @@ def test_core_layers_import_only_below():
         "rtla.closed_form_cost": 3,
         "rtla.task": 3,
         "rtla.pibb": 4,
+        "rtla.pibb_settings": 4,
+        "rtla.restarts": 4,
         "rtla.solve": 4,
         "rtla.sampling": 4,
     }

@@ -24,111 +24,12 @@ its B x B block.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 
-from rtla._validate import choice, integer, positive, settings_from_kwargs
 from rtla.errors import ConfigurationError
-
-COVARIANCE_UPDATES = ("adapt", "decay", "fixed")
-COVARIANCE_STRUCTURES = ("diagonal", "per_joint", "full")
-
-
-@dataclass(frozen=True)
-class PIBBSettings:
-    """Settings of PI^BB and of the :func:`rtla.solve` loop around it.
-
-    Parameters
-    ----------
-    updates
-        Largest number of updates.
-    rollouts
-        Roll-outs K per update, >= 2 (including the mean when ``include_mean``).
-    eliteness
-        h in the cost-to-weight mapping, >= 0 (0 gives plain averaging).
-    covariance
-        ``"adapt"`` (reward-weighted), ``"decay"`` (multiply by ``decay``) or ``"fixed"``.
-    decay
-        Factor per update for ``covariance="decay"``, in (0, 1].
-    structure
-        ``"diagonal"``, ``"per_joint"`` or ``"full"``.
-    initial_covariance
-        The initial covariance is ``initial_covariance * I``.
-    min_eigenvalue, min_relative_eigenvalue, max_eigenvalue
-        Eigenvalue bounds (absolute floor, floor relative to the block's largest
-        eigenvalue, ceiling). ``max_eigenvalue=inf`` and floors of 0 disable them.
-    include_mean
-        Evaluate the current mean as the first of the K roll-outs.
-    stop_on_success
-        Stop a task as soon as the mean reaches within R_c of its goal.
-    plateau_updates, plateau_tolerance
-        Stop a task once its mean cost improved by less than ``plateau_tolerance``
-        (relative) over the last ``plateau_updates`` updates; 0 disables it.
-
-    Notes
-    -----
-    The defaults are those of the PDFF study (K = 20, diagonal covariance per joint,
-    eigenvalues in [max(0.05, 0.05 largest), 10]) except two, chosen for solving
-    reaches rather than for studying exploration: eliteness h = 30 (study: 10) and an
-    initial covariance of 2 I (study: 0.05 I); docs/math.md gives the measurements
-    behind them (benchmarks/results/core.md). With the study's values the goals that
-    fail lie near full reach: from the stretched start (a singular configuration) bending a joint
-    either way shortens the arm equally, so reward-weighted averaging of symmetric
-    samples keeps the mean straight; a higher eliteness lets the best sample break
-    the tie. ``rtla pdff`` uses the study's values.
-    """
-
-    updates: int = 100
-    rollouts: int = 20
-    eliteness: float = 30.0
-    covariance: str = "adapt"
-    decay: float = 0.95
-    structure: str = "diagonal"
-    initial_covariance: float = 2.0
-    min_eigenvalue: float = 0.05
-    min_relative_eigenvalue: float = 0.05
-    max_eigenvalue: float = 10.0
-    include_mean: bool = True
-    stop_on_success: bool = False
-    plateau_updates: int = 0
-    plateau_tolerance: float = 1e-3
-
-    def __post_init__(self) -> None:
-        integer(self.updates, "updates", minimum=0)
-        integer(self.rollouts, "rollouts (K)", minimum=2)
-        positive(self.eliteness, "eliteness (h)", allow_zero=True)
-        choice(self.covariance, "covariance", COVARIANCE_UPDATES)
-        choice(self.structure, "structure", COVARIANCE_STRUCTURES)
-        positive(self.decay, "decay")
-        if self.decay > 1:
-            raise ConfigurationError(f"decay must be in (0, 1], got {self.decay}")
-        positive(self.initial_covariance, "initial_covariance")
-        positive(self.min_eigenvalue, "min_eigenvalue", allow_zero=True)
-        positive(self.min_relative_eigenvalue, "min_relative_eigenvalue", allow_zero=True)
-        if self.min_relative_eigenvalue > 1:
-            raise ConfigurationError(
-                f"min_relative_eigenvalue must be in [0, 1], got {self.min_relative_eigenvalue}"
-            )
-        if not self.max_eigenvalue > 0:
-            raise ConfigurationError(f"max_eigenvalue must be > 0, got {self.max_eigenvalue}")
-        if self.max_eigenvalue < self.min_eigenvalue:
-            raise ConfigurationError(
-                f"max_eigenvalue ({self.max_eigenvalue}) must be >= min_eigenvalue "
-                f"({self.min_eigenvalue})"
-            )
-        integer(self.plateau_updates, "plateau_updates", minimum=0)
-        positive(self.plateau_tolerance, "plateau_tolerance", allow_zero=True)
-
-    @classmethod
-    def from_kwargs(cls, **settings: Any) -> PIBBSettings:
-        """Build from keyword arguments, naming any unknown one."""
-        return settings_from_kwargs(cls, "PI^BB", settings)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-data form (for JSON metadata)."""
-        return asdict(self)
+from rtla.pibb_settings import COVARIANCE_STRUCTURES, COVARIANCE_UPDATES, PIBBSettings
 
 
 def cost_weights(costs: np.ndarray, eliteness: float) -> np.ndarray:
@@ -260,11 +161,27 @@ class PIBB:
         return magnitude[0] if self.single else magnitude
 
     # ---------------------------------------------------------------- bounds
-    def _set_covariance(self, covariance: np.ndarray, index: Any = slice(None)) -> None:
+    def _floor(self, updates: np.ndarray | None) -> float | np.ndarray:
+        """The absolute eigenvalue floor of tasks after ``updates`` updates ``(G,)``:
+        ``min_eigenvalue``, or its log-linear decay towards ``final_min_eigenvalue``,
+        ``(G, 1, 1)``."""
         s = self.settings
+        if s.final_min_eigenvalue is None or updates is None or s.updates == 0:
+            return s.min_eigenvalue
+        if s.min_eigenvalue == 0:
+            return 0.0
+        fraction = np.minimum(np.asarray(updates, dtype=float) / s.updates, 1.0)
+        ratio = s.final_min_eigenvalue / s.min_eigenvalue
+        return (s.min_eigenvalue * ratio**fraction)[:, None, None]
+
+    def _set_covariance(
+        self, covariance: np.ndarray, index: Any = slice(None), updates: np.ndarray | None = None
+    ) -> None:
+        s = self.settings
+        floor = self._floor(updates)
         if self._diagonal:
             top = np.minimum(covariance.max(axis=-1, keepdims=True), s.max_eigenvalue)
-            low = np.maximum(s.min_eigenvalue, s.min_relative_eigenvalue * top)
+            low = np.maximum(floor, s.min_relative_eigenvalue * top)
             bounded = np.clip(covariance, low, s.max_eigenvalue)
             if isinstance(index, slice):
                 self._covariance = bounded
@@ -276,7 +193,7 @@ class PIBB:
         covariance = 0.5 * (covariance + covariance.swapaxes(-1, -2))
         values, vectors = np.linalg.eigh(covariance)
         top = np.minimum(values.max(axis=-1, keepdims=True), s.max_eigenvalue)
-        low = np.maximum(s.min_eigenvalue, s.min_relative_eigenvalue * top)
+        low = np.maximum(floor, s.min_relative_eigenvalue * top)
         values = np.clip(values, low, s.max_eigenvalue)
         bounded = (vectors * values[..., None, :]) @ vectors.swapaxes(-1, -2)
         factor = vectors * np.sqrt(values)[..., None, :]
@@ -346,9 +263,11 @@ class PIBB:
                 updated = np.einsum("gk,gkqi->gqi", weights, offsets**2)
             else:
                 updated = np.einsum("gk,gkqi,gkqj->gqij", weights, offsets, offsets)
-            self._set_covariance(updated, index)
+            self._set_covariance(updated, index, self.updates_done[index] + 1)
         elif mode == "decay":
-            self._set_covariance(self._covariance[index] * self.settings.decay, index)
+            self._set_covariance(
+                self._covariance[index] * self.settings.decay, index, self.updates_done[index] + 1
+            )
         self.updates_done[index] += 1
 
     def stop(self, mask: np.ndarray) -> None:
@@ -389,3 +308,6 @@ class PIBB:
         optimiser.updates_done = np.asarray(state["updates_done"]).copy()
         optimiser.active = np.asarray(state["active"]).copy()
         return optimiser
+
+
+__all__ = ["COVARIANCE_STRUCTURES", "COVARIANCE_UPDATES", "PIBB", "PIBBSettings", "cost_weights"]

@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from rtla.errors import ConfigurationError
 from rtla.pibb import PIBB, PIBBSettings
+from rtla.restarts import best_candidates, restart_means
 from rtla.task import ReachTask
 
 #: Called after every update with (update index, number of tasks still running).
@@ -118,6 +119,15 @@ def solve(
     single = task.task_shape == ()
     n_tasks = 1 if single else task.task_shape[0]
     batch = task if not single else _as_batch(task)
+    restarts = settings.restarts_for(
+        position_limits=batch.limits is not None, from_scratch=initial_theta is None
+    )
+    if restarts:
+        result = _solve_restarts(
+            batch, seed, initial_theta, initial_covariance, progress, settings, restarts
+        )
+        result.wall_time_s = time.perf_counter() - started
+        return _squeeze(result) if single else result
     if initial_theta is None:
         initial_theta = np.zeros((n_tasks, *task.theta_shape))
     else:
@@ -208,6 +218,51 @@ def solve(
     if single:
         return _squeeze(result)
     return result
+
+
+def _solve_restarts(
+    batch: ReachTask,
+    seed: int | np.random.Generator | None,
+    initial_theta: np.ndarray | None,
+    initial_covariance: np.ndarray | None,
+    progress: ProgressCallback | None,
+    settings: PIBBSettings,
+    restarts: int,
+) -> SolveResult:
+    """:func:`solve` of a batch from R + 1 initial means per task (:mod:`rtla.restarts`),
+    one PI^BB batch; every task keeps its lowest-cost candidate. ``history["rollouts"]``
+    counts the roll-outs of all of a task's candidates."""
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    n_tasks, copies = batch.task_shape[0], restarts + 1
+    first = np.zeros((n_tasks, *batch.theta_shape)) if initial_theta is None else initial_theta
+    first = np.broadcast_to(np.asarray(first, dtype=float), (n_tasks, *batch.theta_shape))
+    means = restart_means(batch, first, restarts, settings.restart_spread, rng)
+    if initial_covariance is not None and np.shape(initial_covariance)[0] == n_tasks:
+        initial_covariance = np.repeat(np.asarray(initial_covariance), copies, axis=0)
+    candidates = solve(
+        batch.subset(np.repeat(np.arange(n_tasks), copies)),
+        rng,
+        initial_theta=means,
+        initial_covariance=initial_covariance,
+        progress=progress,
+        settings=replace(settings, restarts=0),
+    )
+    rows = best_candidates(candidates.cost, restarts)
+    history = {key: value[:, rows] for key, value in candidates.history.items()}
+    spent = np.fmax.accumulate(candidates.history["rollouts"], axis=0)
+    spent = np.nan_to_num(spent).reshape(len(spent), n_tasks, copies).sum(axis=2)
+    history["rollouts"] = np.where(np.isnan(history["rollouts"]), np.nan, spent)
+    return SolveResult(
+        theta=candidates.theta[rows],
+        final_distance=candidates.final_distance[rows],
+        success=candidates.success[rows],
+        cost=candidates.cost[rows],
+        final_configuration=candidates.final_configuration[rows],
+        final_position=candidates.final_position[rows],
+        updates=candidates.updates[rows],
+        convergence_radius=candidates.convergence_radius,
+        history=history,
+    )
 
 
 def _as_batch(task: ReachTask) -> ReachTask:
