@@ -3,6 +3,7 @@
 Run from the repository root (needs the ``robots``, ``mujoco`` and ``bench`` extras)::
 
     .venv/bin/python benchmarks/bench_limits.py [--quick] [--goals 1000] [--arms panda,ur5,iiwa]
+        [--pibb-only]
 
 It pins numpy's thread pools to one thread and writes ``benchmarks/results/limits.json``
 and ``limits.md``. For each packaged robot, from its default start, on goals that are
@@ -31,6 +32,7 @@ for _variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_variable] = "1"
 
 import argparse  # noqa: E402
+import json  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -118,7 +120,8 @@ def judge(arm, settings, starts, thetas, finals, distances, radius) -> dict:
     }
 
 
-def benchmark_arm(name: str, n_goals: int, train_steps: int) -> dict:
+def benchmark_arm(name: str, n_goals: int, train_steps: int, pibb_only: bool = False) -> dict:
+    """(a)-(c) on one robot; ``pibb_only``: PI^BB alone (no model trained)."""
     from rtla.rtm.amortised import AmortisedRTM
 
     arm = rtla.arm_from_spec(name)
@@ -151,6 +154,8 @@ def benchmark_arm(name: str, n_goals: int, train_steps: int) -> dict:
         },
     }
     print(f"{name}: PI^BB {out['pibb']['every_limit_holds']:.1%} meet every limit", flush=True)
+    if pibb_only:
+        return out
     started = time.perf_counter()
     model = AmortisedRTM(arm, steps=train_steps).fit(seed=0)
     training = time.perf_counter() - started
@@ -288,9 +293,25 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="100 goals, short training")
     parser.add_argument("--goals", type=int, default=None)
     parser.add_argument("--arms", default="panda,ur5,iiwa")
+    parser.add_argument(
+        "--pibb-only",
+        action="store_true",
+        help="re-run PI^BB alone and merge its rows into the existing results",
+    )
     arguments = parser.parse_args()
     n_goals = arguments.goals or (100 if arguments.quick else 1000)
     steps = 1500 if arguments.quick else AmortisedSettings().steps
+    if arguments.pibb_only:
+        from _report import RESULTS
+
+        report = json.loads((RESULTS / "limits.json").read_text())
+        if report["n_goals"] != n_goals:
+            raise SystemExit(f"the results hold {report['n_goals']} goals per robot")
+        rows = {row["arm"]: row for row in report["arms"]}
+        for name in arguments.arms.split(","):
+            rows[name]["pibb"] = benchmark_arm(name, n_goals, steps, pibb_only=True)["pibb"]
+        write_report("limits", report, markdown(report))
+        return
     report = {
         "machine": machine_description(),
         "n_goals": n_goals,

@@ -18,7 +18,10 @@ packaged ``panda``, ``ur5`` and ``iiwa``:
     limits (so every goal is reachable): success within R_c (1 % of the reach bound),
     within 5 mm (the usual threshold of learned-IK work), median distance, median
     updates, the fraction of reaches that stay within the joint limits over the whole
-    movement, and the time per goal when all goals are solved as one batch.
+    movement, and the time per goal when all goals are solved as one batch; once with
+    the default restarts (4 per goal on these arms, ``PIBBSettings.restarts``) and once
+    from the single start (``restarts=0``). ``--reaches`` runs only this section and
+    keeps the others' numbers in the results files.
 """
 
 from __future__ import annotations
@@ -91,13 +94,14 @@ def cost_evaluation(name: str, samples: int) -> dict:
     return {"rollouts_per_s": samples / seconds}
 
 
-def reaches(name: str, n_goals: int, seed: int) -> dict:
+def reaches(name: str, n_goals: int, seed: int, restarts: int | None = None) -> dict:
+    """(c) PI^BB from scratch; ``restarts`` as :class:`rtla.PIBBSettings` (None: default)."""
     arm = rtla.arm_from_spec(name)
     rng = np.random.default_rng(seed)
     goals = arm.forward(rng.uniform(*arm.sampling_range().T, (n_goals, arm.n_joints)))
     task = rtla.ReachTask(arm, goals, allow_unreachable=True)  # the bound is approximate
     started = time.perf_counter()
-    result = rtla.solve(task, seed=rng)
+    result = rtla.solve(task, seed=rng, restarts=restarts)
     seconds = time.perf_counter() - started
     q = task.rollout.trajectory(result.theta, task.start).q
     distance = result.final_distance
@@ -111,6 +115,11 @@ def reaches(name: str, n_goals: int, seed: int) -> dict:
         "median_updates": float(np.median(result.updates)),
         "within_joint_limits": float(np.mean(np.all(arm.within_limits(q), axis=-1))),
         "time_per_goal_ms": 1000 * seconds / n_goals,
+        "restarts": rtla.PIBBSettings(restarts=restarts).restarts_for(
+            position_limits=task.limits is not None, from_scratch=True
+        ),
+        "rollouts_per_goal": float(np.nanmax(result.history["rollouts"], axis=0).mean()),
+        "load_average": os.getloadavg()[0],
     }
 
 
@@ -170,19 +179,25 @@ def markdown(report: dict) -> str:
         "Goals: forward kinematics of configurations uniform within the joint limits; "
         "all goals of a robot solved as one batch.",
         "",
-        "| robot | goals | R_c | within R_c | within 5 mm | median distance | 95th percentile | "
-        "median updates | within joint limits | time per goal |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| robot | restarts | goals | R_c | within R_c | within 5 mm | median distance | "
+        "95th percentile | median updates | within joint limits | roll-outs per goal | "
+        "time per goal (load average) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, row in report["robots"].items():
-        r = row["reaches"]
-        lines.append(
-            f"| {name} | {r['n_goals']} | {1000 * r['convergence_radius_m']:.1f} mm | "
-            f"{100 * r['success_rate']:.1f} % | {100 * r['within_5mm']:.1f} % | "
-            f"{1000 * r['median_distance_m']:.2f} mm | {1000 * r['p95_distance_m']:.1f} mm | "
-            f"{r['median_updates']:.0f} | {100 * r['within_joint_limits']:.1f} % | "
-            f"{r['time_per_goal_ms']:.2f} ms |"
-        )
+        for r in (row.get("reaches_single_start"), row["reaches"]):
+            if r is None:
+                continue
+            rollouts = r.get("rollouts_per_goal", float("nan"))
+            lines.append(
+                f"| {name} | {r.get('restarts', 0)} | {r['n_goals']} | "
+                f"{1000 * r['convergence_radius_m']:.1f} mm | "
+                f"{100 * r['success_rate']:.1f} % | {100 * r['within_5mm']:.1f} % | "
+                f"{1000 * r['median_distance_m']:.2f} mm | {1000 * r['p95_distance_m']:.1f} mm | "
+                f"{r['median_updates']:.0f} | {100 * r['within_joint_limits']:.1f} % | "
+                f"{rollouts:.0f} | {r['time_per_goal_ms']:.2f} ms "
+                f"({r.get('load_average', float('nan')):.1f}) |"
+            )
     if any("rtm" in row for row in report["robots"].values()):
         lines += [
             "",
@@ -215,8 +230,24 @@ def markdown(report: dict) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smoke test: smaller sizes")
+    parser.add_argument(
+        "--reaches",
+        action="store_true",
+        help="run only section (c) and merge it into the existing results",
+    )
     args = parser.parse_args()
     samples, pin_calls, n_goals = (10_000, 1_000, 50) if args.quick else (100_000, 10_000, 500)
+    if args.reaches:
+        from _report import RESULTS
+
+        report = json.loads((RESULTS / "spatial.json").read_text())
+        for name in ROBOT_PRESETS:
+            row = report["robots"][name]
+            row["reaches_single_start"] = reaches(name, n_goals, seed=0, restarts=0)
+            row["reaches"] = reaches(name, n_goals, seed=0)
+            print(name, json.dumps(row["reaches"]), flush=True)
+        write_report("spatial", report, markdown(report))
+        return
     report = {
         "machine": machine_description(),
         "numpy": np.__version__,
@@ -231,6 +262,7 @@ def main() -> None:
             "n_joints": arm.n_joints,
             "forward_kinematics": forward_kinematics(name, samples, pin_calls),
             "cost": cost_evaluation(name, samples),
+            "reaches_single_start": reaches(name, n_goals, seed=0, restarts=0),
             "reaches": reaches(name, n_goals, seed=0),
             "rtm": reach_task_model(name, 500 if args.quick else 6000, 100 if args.quick else 1000),
         }
