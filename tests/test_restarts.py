@@ -62,6 +62,13 @@ def test_best_candidates_is_the_lowest_cost_of_each_task():
     assert rows.tolist() == by_hand
 
 
+def test_best_candidates_prefers_those_that_succeeded():
+    cost = np.array([1.0, 2.0, 3.0, 1.0, 2.0, 3.0, 1.0, 2.0, 3.0])
+    succeeded = np.array([False, False, True, False, True, True, False, False, False])
+    # task 0: only its dearest succeeded; task 1: the cheaper of two; task 2: none did
+    assert best_candidates(cost, 2, succeeded).tolist() == [2, 4, 6]
+
+
 def test_restarts_reach_goals_a_single_start_misses():
     task = _ur5_task()
     single = rtla.solve(task, seed=0, restarts=0)
@@ -93,9 +100,15 @@ def test_restarts_keep_the_best_of_the_same_candidates_run_alone():
     alone = rtla.solve(
         task.subset(np.repeat(np.arange(3), 3)), rng, initial_theta=means, updates=10, restarts=0
     )
+    q = task.subset(np.repeat(np.arange(3), 3)).rollout.trajectory(alone.theta, task.start).q
+    good = (alone.success & UR5.within_limits(q).all(axis=-1)).reshape(3, 3)
     cost = alone.cost.reshape(3, 3)
-    np.testing.assert_allclose(result.cost, cost.min(axis=1), rtol=1e-12)
-    np.testing.assert_allclose(result.theta, alone.theta[3 * np.arange(3) + cost.argmin(1)])
+    chosen = [
+        min((c for c in range(3) if good[g, c] or not good[g].any()), key=lambda c, g=g: cost[g, c])
+        for g in range(3)
+    ]
+    np.testing.assert_allclose(result.cost, cost[np.arange(3), chosen], rtol=1e-12)
+    np.testing.assert_allclose(result.theta, alone.theta[3 * np.arange(3) + chosen])
 
 
 def test_automatic_restarts_only_from_scratch_with_position_limits():

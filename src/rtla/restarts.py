@@ -9,8 +9,9 @@ one (zeros: from scratch) and R minimum-effort moves towards postures drawn unif
 within the joint's range (its position limits, or [-pi, pi]) and pulled towards the
 start by ``restart_spread``. All (R + 1) G candidates are one PI^BB batch of the same
 update budget (vectorised over restarts), and each task keeps its candidate of lowest
-cost (the task's own objective, eq. 3), so the result never costs more than the best
-candidate found.
+cost (the task's own objective, eq. 3) among those that succeeded -- ended within R_c
+without any charged limit excess (joint limits over the whole movement) -- or, when
+none did, of lowest cost overall.
 """
 
 from __future__ import annotations
@@ -61,9 +62,17 @@ def restart_means(
     return means.reshape(n_tasks * (restarts + 1), *initial_theta.shape[1:])
 
 
-def best_candidates(cost: np.ndarray, restarts: int) -> np.ndarray:
-    """Rows (into the candidate batch) of each task's lowest-cost candidate, ``(G,)``."""
-    per_task = np.asarray(cost).reshape(-1, restarts + 1)
+def best_candidates(
+    cost: np.ndarray, restarts: int, succeeded: np.ndarray | None = None
+) -> np.ndarray:
+    """Rows (into the candidate batch) of each task's best candidate, ``(G,)``: the
+    lowest-cost one among those that ``succeeded`` (when given and any did), else the
+    lowest-cost one."""
+    per_task = np.asarray(cost, dtype=float).reshape(-1, restarts + 1)
+    if succeeded is not None:
+        good = np.asarray(succeeded, dtype=bool).reshape(per_task.shape)
+        good |= ~good.any(axis=1, keepdims=True)  # none did: all compete on cost
+        per_task = np.where(good, per_task, np.inf)
     return np.arange(per_task.shape[0]) * (restarts + 1) + np.argmin(per_task, axis=1)
 
 

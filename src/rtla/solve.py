@@ -230,8 +230,9 @@ def _solve_restarts(
     restarts: int,
 ) -> SolveResult:
     """:func:`solve` of a batch from R + 1 initial means per task (:mod:`rtla.restarts`),
-    one PI^BB batch; every task keeps its lowest-cost candidate. ``history["rollouts"]``
-    counts the roll-outs of all of a task's candidates."""
+    one PI^BB batch; every task keeps its lowest-cost candidate among those within R_c
+    and their charged limits (:func:`rtla.restarts.best_candidates`).
+    ``history["rollouts"]`` counts the roll-outs of all of a task's candidates."""
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     n_tasks, copies = batch.task_shape[0], restarts + 1
     first = np.zeros((n_tasks, *batch.theta_shape)) if initial_theta is None else initial_theta
@@ -239,15 +240,17 @@ def _solve_restarts(
     means = restart_means(batch, first, restarts, settings.restart_spread, rng)
     if initial_covariance is not None and np.shape(initial_covariance)[0] == n_tasks:
         initial_covariance = np.repeat(np.asarray(initial_covariance), copies, axis=0)
+    expanded = batch.subset(np.repeat(np.arange(n_tasks), copies))
     candidates = solve(
-        batch.subset(np.repeat(np.arange(n_tasks), copies)),
+        expanded,
         rng,
         initial_theta=means,
         initial_covariance=initial_covariance,
         progress=progress,
         settings=replace(settings, restarts=0),
     )
-    rows = best_candidates(candidates.cost, restarts)
+    within_limits = expanded.evaluate(candidates.theta)["limits"] == 0
+    rows = best_candidates(candidates.cost, restarts, candidates.success & within_limits)
     history = {key: value[:, rows] for key, value in candidates.history.items()}
     spent = np.fmax.accumulate(candidates.history["rollouts"], axis=0)
     spent = np.nan_to_num(spent).reshape(len(spent), n_tasks, copies).sum(axis=2)
