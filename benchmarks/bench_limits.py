@@ -5,10 +5,11 @@ Run from the repository root (needs the ``robots``, ``mujoco`` and ``bench`` ext
     .venv/bin/python benchmarks/bench_limits.py [--quick] [--goals 1000] [--arms panda,ur5,iiwa]
         [--pibb-only]
 
-It pins numpy's thread pools to one thread and writes ``benchmarks/results/limits.json``
-and ``limits.md``. For each packaged robot, from its default start, on goals that are
-the forward kinematics of configurations drawn uniformly within the joint limits (every
-goal reachable):
+``--pibb-only`` re-runs PI^BB alone and merges its rows into the existing results (the
+models' rows do not depend on PI^BB). It pins numpy's thread pools to one thread and
+writes ``benchmarks/results/limits.json`` and ``limits.md``. For each packaged robot,
+from its default start, on goals that are the forward kinematics of configurations
+drawn uniformly within the joint limits (every goal reachable):
 
 (a) PI^BB from scratch (rtla's defaults, one batched solve: with position limits that
     includes 4 restarts per goal in the same batch, ``PIBBSettings.restarts``), the
