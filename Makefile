@@ -35,9 +35,10 @@ DEMO_TARGETS := demo-reach
 DEMO_TARGETS += demo-pdff
 DEMO_TARGETS += demo-babble
 DEMO_TARGETS += demo-robot
-DEMO_TARGETS += demo-closed-loop
+# demo-closed-loop (make demo-closed-loop) is not in make demo while closed-loop
+# re-planning misses on the Panda (docs/dynamics.md, closed-loop results).
 
-.PHONY: help venv install install-test demo $(DEMO_TARGETS) test docs lint format bench clean distclean
+.PHONY: help venv install install-test demo $(DEMO_TARGETS) demo-closed-loop test docs lint format bench clean distclean
 
 help:
 	@sed -n '2,12p' Makefile | sed 's/^# \{0,1\}//'
