@@ -158,6 +158,20 @@ class SerialChain(Arm):
         """``(urdf_path, base_link, tip_link)`` of the URDF the chain was read from."""
         return self.source
 
+    def same_kinematics(self, other: Arm) -> bool:
+        """Same spec, or the same joints, axes, origins, tip and limits (a URDF copied
+        into a model folder is the same arm as the file it was copied from)."""
+        if self.spec == other.spec:
+            return True
+        if other.urdf_source is None or other.n_joints != self.n_joints:
+            return False
+        theirs = other.limits.position
+        return bool(
+            np.array_equal(self._steps, getattr(other, "_steps", None))
+            and np.array_equal(self.prismatic, getattr(other, "prismatic", None))
+            and np.array_equal(self.limits.position, theirs)
+        )
+
     @property
     def joint_names(self) -> tuple[str, ...]:
         """The URDF names of the moving joints, base first."""

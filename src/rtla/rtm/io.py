@@ -28,11 +28,19 @@ import numpy as np
 
 from rtla.errors import ConfigurationError
 from rtla.rtm.base import ReachTaskModel, model_class, rebuild_settings
+from rtla.rtm.model_files import (
+    declared_arrays,
+    model_arm_spec,
+    portable_arm_spec,
+    read_model_arrays,
+)
 
 MODEL_FORMAT = "rtla-model"
 MODEL_FORMAT_VERSION = 1
 MODEL_JSON = "model.json"
 MODEL_NPZ = "model.npz"
+#: Largest model.json read (bytes).
+MAX_JSON_BYTES = 64 * 2**20
 
 #: Keys of model.json that save_model owns; metadata may not override them.
 _RESERVED = {"format", "format_version", "kind", "arm", "reach_settings", "config", "arrays"}
@@ -106,14 +114,19 @@ def save_model(
             raise TypeError(f"array {name!r} has dtype object; model arrays must be numeric")
     document = model_metadata(model, metadata)
     npz_tmp = directory / (MODEL_NPZ + ".tmp")
-    with npz_tmp.open("wb") as handle:
-        np.savez(handle, **arrays)  # type: ignore[arg-type]
-        handle.flush()
-        os.fsync(handle.fileno())
     json_tmp = directory / (MODEL_JSON + ".tmp")
-    json_tmp.write_text(json.dumps(document, indent=2, allow_nan=False) + "\n")
-    os.replace(npz_tmp, directory / MODEL_NPZ)
-    os.replace(json_tmp, directory / MODEL_JSON)
+    try:
+        document["arm"] = portable_arm_spec(model.arm, directory)
+        with npz_tmp.open("wb") as handle:
+            np.savez(handle, **arrays)  # type: ignore[arg-type]
+            handle.flush()
+            os.fsync(handle.fileno())
+        json_tmp.write_text(json.dumps(document, indent=2, allow_nan=False) + "\n")
+        os.replace(npz_tmp, directory / MODEL_NPZ)
+        os.replace(json_tmp, directory / MODEL_JSON)
+    finally:  # a full disk or a refusal leaves no half-written file behind
+        npz_tmp.unlink(missing_ok=True)
+        json_tmp.unlink(missing_ok=True)
     return directory
 
 
@@ -123,21 +136,26 @@ def read_model_json(directory: str | os.PathLike[str]) -> dict[str, Any]:
     path = directory / MODEL_JSON
     if not path.is_file():
         raise ConfigurationError(f"{directory} is not a model directory (no {MODEL_JSON})")
+    if path.stat().st_size > MAX_JSON_BYTES:
+        raise ConfigurationError(f"{path} is larger than {MAX_JSON_BYTES // 2**20} MiB: refused")
     try:
-        document = json.loads(path.read_text())
-    except json.JSONDecodeError as error:
-        raise ConfigurationError(f"{path} is not valid JSON: {error}") from None
+        document = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as error:
+        reason = "nested too deeply" if isinstance(error, RecursionError) else error
+        raise ConfigurationError(f"{path} is not valid JSON: {reason}") from None
     if not isinstance(document, dict) or document.get("format") != MODEL_FORMAT:
         raise ConfigurationError(f"{path} is not an rtla model file (format != {MODEL_FORMAT!r})")
     version = document.get("format_version")
-    if not isinstance(version, int) or version > MODEL_FORMAT_VERSION:
+    if type(version) is not int or not 1 <= version <= MODEL_FORMAT_VERSION:
         raise ConfigurationError(
-            f"{path} has model format version {version!r}; this rtla reads up to "
-            f"{MODEL_FORMAT_VERSION} (upgrade rtla)"
+            f"{path} has model format version {version!r}; this rtla reads 1 to "
+            f"{MODEL_FORMAT_VERSION} (a newer one needs a newer rtla)"
         )
-    for key in ("kind", "arm", "reach_settings", "config"):
+    for key, kind in (("kind", str), ("arm", str), ("reach_settings", dict), ("config", dict)):
         if key not in document:
             raise ConfigurationError(f"{path} lacks the entry {key!r}")
+        if not isinstance(document[key], kind):
+            raise ConfigurationError(f"{path}: entry {key!r} must be a {kind.__name__}")
     return document
 
 
@@ -152,16 +170,47 @@ def load_model(directory: str | os.PathLike[str]) -> ReachTaskModel:
     directory = Path(directory)
     document = read_model_json(directory)
     cls = model_class(document["kind"])
-    arm = arm_from_spec(document["arm"])
-    settings = rebuild_settings(document["reach_settings"])
+    arm = arm_from_spec(model_arm_spec(document["arm"], directory))
     npz = directory / MODEL_NPZ
     if not npz.is_file():
         raise ConfigurationError(f"{directory} lacks {MODEL_NPZ}")
+    arrays = read_model_arrays(npz, declared_arrays(document, directory / MODEL_JSON))
     try:
-        with np.load(npz, allow_pickle=False) as data:
-            arrays = {name: data[name] for name in data.files}
-    except ValueError as error:
-        raise ConfigurationError(f"{npz} cannot be read without pickle: {error}") from None
-    model = cls.from_config(document["config"], arrays, arm, settings)
+        settings = rebuild_settings(document["reach_settings"])
+        model = cls.from_config(document["config"], arrays, arm, settings)
+        check_prediction(model)
+    except ConfigurationError as error:
+        raise ConfigurationError(f"{directory}: {error}") from None
+    except _MALFORMED as error:  # a model.json that does not fit its model class
+        raise ConfigurationError(
+            f"{directory}: model.json does not describe a {document['kind']} model "
+            f"({type(error).__name__}: {error})"
+        ) from None
     model.metadata = document
     return model
+
+
+#: What a model class raises when model.json's config or arrays do not fit it.
+_MALFORMED = (
+    KeyError,
+    TypeError,
+    ValueError,
+    IndexError,
+    AttributeError,
+    RecursionError,
+    OverflowError,
+    ZeroDivisionError,
+)
+
+
+def check_prediction(model: ReachTaskModel) -> None:
+    """Predict one goal (the tip at the default start) and require a finite theta of
+    the model's shape: a model whose arrays do not fit its arm is refused at load."""
+    start = np.asarray(model.arm.default_start(), dtype=float)
+    goal = np.asarray(model.arm.forward(start[None]), dtype=float).reshape(-1)[: model.arm.dim]
+    theta = np.asarray(model.predict(goal, start))
+    if theta.shape != model.theta_shape or not np.all(np.isfinite(theta)):
+        raise ConfigurationError(
+            f"the model predicts {theta.shape} values with NaN/inf or of the wrong shape "
+            f"(expected finite {model.theta_shape})"
+        )
