@@ -83,3 +83,40 @@ def settings_from_kwargs(cls: type[SettingsT], what: str, settings: dict[str, An
             f"unknown {what} setting(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
         )
     return cls(**settings)
+
+
+def available_memory() -> int:
+    """Bytes of memory a process may allocate: physical memory, or less under a
+    ``ulimit -v`` (``RLIMIT_AS``)."""
+    import os
+    import resource
+
+    try:
+        physical = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        physical = 2**63
+    soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    return min(physical, soft) if soft != resource.RLIM_INFINITY else physical
+
+
+def human_bytes(count: float) -> str:
+    """``1.5 GB``, ``7.3 TB``: a byte count for a message."""
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if abs(count) < 1000 or unit == "PB":
+            return f"{count:.3g} {unit}" if unit != "B" else f"{int(count)} B"
+        count /= 1000
+    return f"{count:.3g} EB"  # pragma: no cover
+
+
+def check_memory(needed: float, what: str) -> None:
+    """Refuse, before allocating, a size whose arrays cannot fit in memory.
+
+    Raises :class:`ConfigurationError` ``"<what> would need <needed> of memory ..."``
+    when ``needed`` bytes exceed :func:`available_memory`.
+    """
+    available = available_memory()
+    if needed > available:
+        raise ConfigurationError(
+            f"{what} would need about {human_bytes(needed)} of memory; "
+            f"{human_bytes(available)} are available"
+        )

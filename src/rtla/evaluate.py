@@ -15,6 +15,7 @@ settings), plus the query time per goal.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
@@ -71,6 +72,140 @@ def query_times(model: ReachTaskModel, goals: np.ndarray, starts: np.ndarray) ->
     return {"query_time_per_goal_s": batched, "single_query_time_s": float(np.median(singles))}
 
 
+def _pibb_settings(model: ReachTaskModel, pibb_settings: PIBBSettings | None) -> PIBBSettings:
+    if pibb_settings is not None:
+        return pibb_settings
+    stored = model.metadata.get("pibb_settings")
+    try:
+        if not isinstance(stored, dict):
+            raise TypeError("no stored PI^BB settings")
+        return PIBBSettings.from_kwargs(**stored)
+    except (TypeError, ValueError):  # absent or not PI^BB settings: the defaults
+        return PIBBSettings(plateau_updates=20)
+
+
+def evaluate_chunk(
+    model: ReachTaskModel,
+    goals: np.ndarray,
+    starts: np.ndarray,
+    *,
+    refine_updates: int = 0,
+    refine_space: str = "posture",
+    seed: int = 0,
+    scratch: bool = True,
+    pibb_settings: PIBBSettings | None = None,
+    rollout: Any = None,
+) -> dict[str, Any]:
+    """The per-goal outcomes of one batch of goals (what :func:`evaluate_model` and
+    :func:`evaluate_chunks` summarise): ``distance_one_shot``, ``cost_one_shot`` and,
+    when run, ``distance_refined`` / ``cost_refined`` / ``refine_time_s`` and
+    ``distance_scratch`` / ``cost_scratch`` / ``updates_scratch`` / ``scratch_time_s``.
+    """
+    goals = np.asarray(goals, dtype=float)
+    starts = np.asarray(starts, dtype=float)
+    task = model.task(goals, starts, rollout=rollout, allow_unreachable=True)
+    thetas = model.predict(goals, starts)
+    outcome = task.evaluate(thetas)
+    part: dict[str, Any] = {
+        "radius": task.radius,
+        "distance_one_shot": np.asarray(outcome["distance"], dtype=float),
+        "cost_one_shot": np.asarray(outcome["cost"], dtype=float),
+    }
+    if refine_updates > 0:
+        started = time.perf_counter()
+        refined = refine(thetas, task, refine_updates, seed=seed, space=refine_space)
+        part["refine_time_s"] = time.perf_counter() - started
+        part["distance_refined"] = np.asarray(refined.final_distance, dtype=float)
+        part["cost_refined"] = np.asarray(refined.cost, dtype=float)
+    if scratch:
+        started = time.perf_counter()
+        solved = solve(task, seed=seed, settings=_pibb_settings(model, pibb_settings))
+        part["scratch_time_s"] = time.perf_counter() - started
+        part["distance_scratch"] = np.asarray(solved.final_distance, dtype=float)
+        part["cost_scratch"] = np.asarray(solved.cost, dtype=float)
+        part["updates_scratch"] = np.asarray(solved.updates, dtype=float)
+    return part
+
+
+def summarise(
+    parts: list[dict[str, Any]],
+    model: ReachTaskModel,
+    times: dict[str, float],
+    refine_updates: int = 0,
+    refine_space: str = "posture",
+) -> dict[str, Any]:
+    """The result of :func:`evaluate_model` from the :func:`evaluate_chunk` parts."""
+
+    def joined(key: str) -> np.ndarray:
+        return np.concatenate([part[key] for part in parts])
+
+    radius = parts[0]["radius"]
+    n = sum(len(part["distance_one_shot"]) for part in parts)
+    result: dict[str, Any] = {"n_goals": n, "convergence_radius_m": radius, **times}
+    result["one_shot"] = _metrics(joined("distance_one_shot"), joined("cost_one_shot"), radius)
+    result["distance_one_shot"] = joined("distance_one_shot")
+    if "distance_refined" in parts[0]:
+        distance = joined("distance_refined")
+        result["refined"] = _metrics(distance, joined("cost_refined"), radius)
+        result["refined"]["updates"] = int(refine_updates)
+        result["refined"]["space"] = refine_space
+        result["refined"]["within_0.1pct_reach"] = float(
+            np.mean(distance < 1e-3 * model.arm.reach)
+        )
+        result["refined"]["time_per_goal_s"] = sum(p["refine_time_s"] for p in parts) / n
+        result["distance_refined"] = distance
+    if "distance_scratch" in parts[0]:
+        result["scratch"] = _metrics(joined("distance_scratch"), joined("cost_scratch"), radius)
+        result["scratch"]["time_per_goal_s"] = sum(p["scratch_time_s"] for p in parts) / n
+        result["scratch"]["mean_updates"] = float(np.mean(joined("updates_scratch")))
+        gap = {"one_shot": result["one_shot"]["mean_cost"] - result["scratch"]["mean_cost"]}
+        if "refined" in result:
+            gap["refined"] = result["refined"]["mean_cost"] - result["scratch"]["mean_cost"]
+        result["cost_gap_to_scratch"] = gap
+    return result
+
+
+def evaluate_chunks(
+    model: ReachTaskModel,
+    chunks: Iterable[tuple[np.ndarray, np.ndarray]],
+    *,
+    refine_updates: int = 0,
+    refine_space: str = "posture",
+    seeds: Callable[[int], int] = lambda index: 0,
+    scratch: bool = True,
+    pibb_settings: PIBBSettings | None = None,
+    rollout: Any = None,
+    on_chunk: Callable[[np.ndarray, np.ndarray, dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
+    """:func:`evaluate_model` over goals that come in chunks ``(goals, starts)``.
+
+    Only per-goal numbers are kept (a few floats per goal); ``on_chunk(goals, starts,
+    part)`` sees each chunk's outcome as it is done (to write it out). Chunk ``i`` is
+    refined and solved with seed ``seeds(i)``; query times are those of the first
+    chunk.
+    """
+    parts: list[dict[str, Any]] = []
+    times: dict[str, float] = {}
+    for index, (goals, starts) in enumerate(chunks):
+        if index == 0:
+            times = query_times(model, np.asarray(goals, float), np.asarray(starts, float))
+        part = evaluate_chunk(
+            model,
+            goals,
+            starts,
+            refine_updates=refine_updates,
+            refine_space=refine_space,
+            seed=seeds(index),
+            scratch=scratch,
+            pibb_settings=pibb_settings,
+            rollout=rollout,
+        )
+        if on_chunk is not None:
+            on_chunk(goals, starts, part)
+        parts.append(part)
+    return summarise(parts, model, times, refine_updates, refine_space)
+
+
 def evaluate_model(
     model: ReachTaskModel,
     goals: np.ndarray,
@@ -100,41 +235,13 @@ def evaluate_model(
     """
     goals = np.asarray(goals, dtype=float)
     starts = np.asarray(starts, dtype=float)
-    task = model.task(goals, starts, rollout=rollout, allow_unreachable=True)
-    if pibb_settings is None:
-        stored = model.metadata.get("pibb_settings")
-        try:
-            if not isinstance(stored, dict):
-                raise TypeError("no stored PI^BB settings")
-            pibb_settings = PIBBSettings.from_kwargs(**stored)
-        except (TypeError, ValueError):  # absent or not PI^BB settings: the defaults
-            pibb_settings = PIBBSettings(plateau_updates=20)
-    result: dict[str, Any] = {"n_goals": len(goals), "convergence_radius_m": task.radius}
-    result.update(query_times(model, goals, starts))
-    thetas = model.predict(goals, starts)
-    outcome = task.evaluate(thetas)
-    result["one_shot"] = _metrics(outcome["distance"], outcome["cost"], task.radius)
-    result["distance_one_shot"] = outcome["distance"]
-    gap: dict[str, float] = {}
-    if refine_updates > 0:
-        started = time.perf_counter()
-        refined = refine(thetas, task, refine_updates, seed=seed, space=refine_space)
-        result["refined"] = _metrics(refined.final_distance, refined.cost, task.radius)
-        result["refined"]["updates"] = int(refine_updates)
-        result["refined"]["space"] = refine_space
-        result["refined"]["within_0.1pct_reach"] = float(
-            np.mean(refined.final_distance < 1e-3 * model.arm.reach)
-        )
-        result["refined"]["time_per_goal_s"] = (time.perf_counter() - started) / len(goals)
-        result["distance_refined"] = refined.final_distance
-    if scratch:
-        started = time.perf_counter()
-        solved = solve(task, seed=seed, settings=pibb_settings)
-        result["scratch"] = _metrics(solved.final_distance, solved.cost, task.radius)
-        result["scratch"]["time_per_goal_s"] = (time.perf_counter() - started) / len(goals)
-        result["scratch"]["mean_updates"] = float(np.mean(solved.updates))
-        gap["one_shot"] = result["one_shot"]["mean_cost"] - result["scratch"]["mean_cost"]
-        if "refined" in result:
-            gap["refined"] = result["refined"]["mean_cost"] - result["scratch"]["mean_cost"]
-        result["cost_gap_to_scratch"] = gap
-    return result
+    return evaluate_chunks(
+        model,
+        [(goals, starts)],
+        refine_updates=refine_updates,
+        refine_space=refine_space,
+        seeds=lambda index: seed,
+        scratch=scratch,
+        pibb_settings=pibb_settings,
+        rollout=rollout,
+    )

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from rtla._validate import check_memory
 from rtla.errors import ConfigurationError
 from rtla.pibb import PIBB, PIBBSettings
 from rtla.task import ReachTask
@@ -64,6 +65,19 @@ class SolveResult:
     convergence_radius: float
     history: dict[str, np.ndarray] = field(repr=False)
     wall_time_s: float = 0.0
+
+
+def _check_sizes(task: ReachTask, settings: PIBBSettings, n_tasks: int) -> None:
+    """Refuse updates / rollouts whose arrays cannot be allocated (before allocating)."""
+    n_basis, n_joints = task.theta_shape
+    steps = round(task.settings.duration / task.settings.dt) + 1
+    history = (settings.updates + 1) * n_tasks * (3 + n_joints) * 8
+    check_memory(history, f"updates={settings.updates} (--updates) for {n_tasks} task(s)")
+    per_rollout = (3 * n_basis * n_joints + 4 * steps * (n_joints + task.arm.dim)) * 8
+    check_memory(
+        settings.rollouts * n_tasks * per_rollout,
+        f"rollouts={settings.rollouts} (--rollouts) for {n_tasks} task(s)",
+    )
 
 
 def solve(
@@ -123,6 +137,7 @@ def solve(
     else:
         initial_theta = np.asarray(initial_theta, dtype=float)
         initial_theta = np.broadcast_to(initial_theta, (n_tasks, *task.theta_shape)).copy()
+    _check_sizes(task, settings, n_tasks)
     optimiser = PIBB(initial_theta, settings=settings, seed=seed, covariance=initial_covariance)
 
     records = settings.updates + 1

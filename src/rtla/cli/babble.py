@@ -19,6 +19,7 @@ from rtla.cli.common import (
     print_json,
     progress_bar,
 )
+from rtla.cli.sizes import check_store_size
 from rtla.errors import ConfigurationError
 from rtla.parallel import BACKENDS
 from rtla.pibb import PIBBSettings
@@ -125,6 +126,12 @@ def babble(
         raise ConfigurationError(f"--backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
     if goals < 1:
         raise ConfigurationError(f"--goals must be >= 1, got {goals}")
+    check_store_size(  # one row of numbers per task and per hindsight roll-out
+        "--goals",
+        goals,
+        8 * (1 + max(hindsight, 0)) * (n_basis * arm_model.n_joints + 3 * arm_model.n_joints + 8),
+        out,
+    )
     if model not in models:
         raise ConfigurationError(f"--model must be one of {', '.join(models)}; got {model!r}")
     if train_steps is not None and train_steps < 1:

@@ -232,7 +232,8 @@ def parse_floats(values: str | list[str] | None, name: str) -> np.ndarray | None
 
 
 def read_goals_csv(path: Path, dim: int, n_joints: int) -> tuple[np.ndarray, np.ndarray | None]:
-    """Read a goals file: header ``x,y`` (or ``x,y,z``), optional start columns ``q1..qN``.
+    """Read a whole goals file: header ``x,y`` (or ``x,y,z``), optional ``q1..qN``
+    (see :class:`rtla.cli.goals_file.GoalsFile`, which streams it in chunks).
 
     Returns
     -------
@@ -241,58 +242,9 @@ def read_goals_csv(path: Path, dim: int, n_joints: int) -> tuple[np.ndarray, np.
     starts : numpy.ndarray or None
         ``(G, N)`` in rad when the file has all start columns, else None.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigurationError(f"goals file {path} does not exist")
-    with path.open(newline="") as handle:
-        reader = csv.reader(handle)
-        try:
-            header = [column.strip() for column in next(reader)]
-        except StopIteration:
-            raise ConfigurationError(f"goals file {path} is empty") from None
-        rows = [row for row in reader if any(cell.strip() for cell in row)]
-    axes = ["x", "y", "z"][:dim]
-    missing = [a for a in axes if a not in header]
-    if missing:
-        raise ConfigurationError(
-            f"goals file {path} needs columns {','.join(axes)} for this {dim}-D arm; "
-            f"header is {','.join(header)}"
-        )
-    extra_axes = [a for a in ("x", "y", "z")[dim:] if a in header]
-    if extra_axes:
-        raise ConfigurationError(
-            f"goals file {path} has column {extra_axes[0]} but the arm is {dim}-D"
-        )
-    start_columns = [f"q{i + 1}" for i in range(n_joints)]
-    present = [c for c in start_columns if c in header]
-    if present and len(present) != n_joints:
-        raise ConfigurationError(
-            f"goals file {path}: start columns must be all of q1..q{n_joints}, got {present}"
-        )
-    wrong = [c for c in header if c.startswith("q") and c not in start_columns]
-    if wrong:
-        raise ConfigurationError(
-            f"goals file {path}: column {wrong[0]} does not fit an arm with {n_joints} joints"
-        )
-    if not rows:
-        raise ConfigurationError(f"goals file {path} has no goal rows")
-    wanted = axes + (start_columns if present else [])
-    position = {name: header.index(name) for name in wanted}
-    values = np.empty((len(rows), len(wanted)))
-    for r, row in enumerate(rows, start=2):
-        for c, name in enumerate(wanted):
-            try:
-                values[r - 2, c] = float(row[position[name]])
-            except (ValueError, IndexError):
-                cell = row[position[name]] if position[name] < len(row) else ""
-                raise ConfigurationError(
-                    f"goals file {path}, line {r}: {name} must be a number, got {cell!r}"
-                ) from None
-    if not np.all(np.isfinite(values)):
-        raise ConfigurationError(f"goals file {path} contains NaN or inf")
-    goals = values[:, :dim]
-    starts = values[:, dim:] if present else None
-    return goals, starts
+    from rtla.cli.goals_file import GoalsFile
+
+    return GoalsFile(path, dim, n_joints).read_all()
 
 
 def write_csv(path: Path, header: list[str], rows: np.ndarray) -> None:

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 import typer
@@ -15,17 +16,25 @@ from rtla.cli.common import (
     JsonFlag,
     PerturbOption,
     SimulatorOption,
+    check_output_directory,
     check_simulator_options,
     info,
     make_rollout,
     print_json,
     progress_bar,
-    read_goals_csv,
     to_jsonable,
-    write_csv,
 )
-from rtla.cli.model_options import RefineSpace, RefineUpdates, check_refine, load_model_dir
-from rtla.errors import ConfigurationError
+from rtla.cli.model_options import (
+    RefineSpace,
+    RefineUpdates,
+    check_refine,
+    load_model_dir,
+    training_goals,
+)
+from rtla.cli.outputs import CsvStream
+
+#: Most goals drawn on the error map (the first ones of the file).
+MAP_POINTS = 20000
 
 
 @app.command()
@@ -56,36 +65,70 @@ def evaluate(
     as_json: JsonFlag = False,
 ) -> None:
     """Judge a model on held-out goals: success within R_c, errors, cost gap, query time."""
-    from rtla.evaluate import evaluate_model, heldout_goals, training_summary
+    from rtla.cli.goals_file import CHUNK_ROWS, GoalsFile, chunk_seed
+    from rtla.cli.sizes import check_goal_count
+    from rtla.evaluate import evaluate_chunks, heldout_goals, training_summary
 
     check_simulator_options(simulator, controller, perturb)
+    check_output_directory(out)
     model = load_model_dir(model_dir, arm)
     check_refine(refine_updates, refine_space, simulator)
     rollout = make_rollout(model.arm, model.settings.basis(), simulator, controller, perturb)
-    if goals is not None:
-        goal_values, starts = read_goals_csv(goals, model.arm.dim, model.n_joints)
-        model.task(goal_values, starts)  # validates reachability
+    default_start = model.arm.default_start()
+
+    def with_starts(goal_values: np.ndarray, starts: np.ndarray | None) -> tuple[Any, Any]:
         if starts is None:
-            starts = np.broadcast_to(model.arm.default_start(), (len(goal_values), model.n_joints))
+            starts = np.broadcast_to(default_start, (len(goal_values), model.n_joints))
+        return goal_values, starts
+
+    chunks: Callable[[], Iterator[tuple[Any, Any]]]
+    if goals is not None:
+        goals_file = GoalsFile(goals, model.arm.dim, model.n_joints)
+        for goal_values, starts in goals_file.chunks():  # every row checked before any work
+            model.task(goal_values, starts)  # validates reachability
+
+        def chunks() -> Iterator[tuple[Any, Any]]:
+            for goal_values, starts in goals_file.chunks():
+                yield with_starts(goal_values, starts)
+
         source = str(goals)
     else:
-        if n < 1:
-            raise ConfigurationError(f"--n must be >= 1, got {n}")
-        goal_values, starts = heldout_goals(model, n, seed)
+        check_goal_count("--n", n, model.arm.dim + model.n_joints)
+        heldout, heldout_starts = heldout_goals(model, n, seed)
+
+        def chunks() -> Iterator[tuple[Any, Any]]:
+            for first in range(0, n, CHUNK_ROWS):
+                yield heldout[first : first + CHUNK_ROWS], heldout_starts[first : first + CHUNK_ROWS]
+
         source = "uniform over the reachable set"
-    with progress_bar("evaluating", 1, enabled=not as_json) as advance:
-        result = evaluate_model(
-            model,
-            goal_values,
-            starts,
-            refine_updates=refine_updates,
-            refine_space=refine_space,
-            seed=seed,
-            scratch=not no_scratch,
-            rollout=rollout,
-        )
-        advance()
     out_dir = out if out is not None else model_dir / "evaluation"
+    kinds = ["one_shot"] + (["refined"] if refine_updates > 0 else [])
+    header = [
+        *["x", "y", "z"][: model.arm.dim],
+        *[f"q{i + 1}" for i in range(model.n_joints)],
+        *[{"one_shot": "distance_one-shot_m", "refined": "distance_refined_m"}[k] for k in kinds],
+    ]
+    plotted: list[np.ndarray] = []  # the goals of the error map (at most MAP_POINTS)
+    with CsvStream(out_dir / "evaluation_goals.csv", header) as table:
+
+        def on_chunk(goal_values: np.ndarray, starts: np.ndarray, part: dict[str, Any]) -> None:
+            distances = [part[f"distance_{k}"] for k in kinds]
+            table.write(np.column_stack([goal_values, starts, *distances]))
+            if sum(len(p) for p in plotted) < MAP_POINTS:
+                plotted.append(np.asarray(goal_values))
+
+        with progress_bar("evaluating", 1, enabled=not as_json) as advance:
+            result = evaluate_chunks(
+                model,
+                chunks(),
+                refine_updates=refine_updates,
+                refine_space=refine_space,
+                seeds=lambda index: chunk_seed(seed, index),
+                scratch=not no_scratch,
+                rollout=rollout,
+                on_chunk=on_chunk,
+            )
+            advance()
     per_goal = {"one-shot": result.pop("distance_one_shot")}
     if "distance_refined" in result:
         per_goal[f"refined ({refine_updates} updates)"] = result.pop("distance_refined")
@@ -100,33 +143,20 @@ def evaluate(
         **result,
         "training_tasks": training_summary(model).get("n_tasks"),
     }
-    write_csv(
-        out_dir / "evaluation_goals.csv",
-        [
-            *["x", "y", "z"][: model.arm.dim],
-            *[f"q{i + 1}" for i in range(model.n_joints)],
-            *[f"distance_{k.split()[0]}_m" for k in per_goal],
-        ],
-        np.column_stack([goal_values, starts, *per_goal.values()]),
-    )
     (out_dir / "evaluation.json").write_text(json.dumps(to_jsonable(payload), indent=2) + "\n")
     if not no_plots:
         from rtla.plots.babble import error_map_figure, save_figure
 
-        training = None
-        store = model_dir / "babble.sqlite"
-        if store.exists():
-            from rtla.store import BabbleStore
-
-            with BabbleStore.open(store) as opened:
-                training = opened.tasks()["goal"]
+        map_goals = np.concatenate(plotted)[:MAP_POINTS]
+        n_goals = len(per_goal["one-shot"])
         figure = error_map_figure(
             model.arm,
-            goal_values,
-            per_goal,
+            map_goals,
+            {k: v[: len(map_goals)] for k, v in per_goal.items()},
             result["convergence_radius_m"],
-            training,
-            title=f"{model.kind} RTM on {len(goal_values)} held-out goals, {model.arm.spec}",
+            training_goals(model_dir / "babble.sqlite", model.arm.dim),
+            title=f"{model.kind} RTM on {n_goals} held-out goals, {model.arm.spec}"
+            + (f" (first {len(map_goals)} shown)" if len(map_goals) < n_goals else ""),
         )
         payload["figures"] = [str(save_figure(figure, out_dir / "error_map.png"))]
     if as_json:

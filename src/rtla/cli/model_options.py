@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 
 from rtla.errors import ConfigurationError
@@ -43,3 +44,29 @@ def load_model_dir(model_dir: Path, arm: str | None):
     if arm is not None:
         model.check_compatible(arm)
     return model
+
+
+def training_goals(store: Path, dim: int) -> np.ndarray | None:
+    """The babbled goals of a model's store (for the error map); None without a store.
+
+    A store that is not a readable babbling store (bytes or types malformed) is a
+    :class:`~rtla.errors.ConfigurationError` naming it.
+    """
+    if not store.exists():
+        return None
+    import sqlite3
+
+    from rtla.store import BabbleStore
+
+    try:
+        with BabbleStore.open(store) as opened:
+            goals = np.asarray(opened.tasks()["goal"], dtype=float)
+    except ConfigurationError:
+        raise
+    except (sqlite3.Error, OSError, ValueError, TypeError, KeyError, IndexError) as error:
+        raise ConfigurationError(
+            f"{store} cannot be read as a babbling store ({type(error).__name__}: {error})"
+        ) from None
+    if goals.size and (goals.ndim != 2 or goals.shape[1] != dim):
+        raise ConfigurationError(f"{store}: its goals have shape {goals.shape}, not (M, {dim})")
+    return goals

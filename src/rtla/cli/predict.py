@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import json
+import sys
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Annotated
+from typing import IO, Annotated, Any
 
 import numpy as np
 import typer
@@ -17,13 +18,11 @@ from rtla.cli.common import (
     PerturbOption,
     SimulatorOption,
     StartOption,
+    check_output_directory,
     check_simulator_options,
     info,
     make_rollout,
     parse_floats,
-    print_json,
-    read_goals_csv,
-    to_jsonable,
     write_csv,
 )
 from rtla.cli.execution import (
@@ -35,7 +34,9 @@ from rtla.cli.execution import (
     parse_duration,
     write_trajectory_files,
 )
+from rtla.cli.goals_file import GoalsFile, chunk_seed
 from rtla.cli.model_options import RefineSpace, RefineUpdates, check_refine, load_model_dir
+from rtla.cli.outputs import JsonListStream
 from rtla.errors import ConfigurationError
 from rtla.report import execution_report
 
@@ -83,66 +84,32 @@ def predict(
         execute_duration = "auto" if auto else seconds
     rate = control_rate(control_rate_hz)
     check_simulator_options(simulator, controller, perturb)
+    check_output_directory(out)
     model = load_model_dir(model_dir, arm)
     execution_arm = arm_with_limits(model.arm, limits)
     check_refine(refine_updates, refine_space, simulator)
     rollout = make_rollout(model.arm, model.settings.basis(), simulator, controller, perturb)
     if (goal is None) == (goals is None):
         raise ConfigurationError("give either --goal X Y [--start Q..] or --goals FILE.csv")
+    chunks: Callable[[], Iterable[tuple[np.ndarray, np.ndarray | None]]]
     if goals is not None:
         if start is not None:
             raise ConfigurationError(
                 "--start goes with --goal; put starts in the goals file (q1..qN)"
             )
-        goal_values, starts = read_goals_csv(goals, model.arm.dim, model.n_joints)
+        goals_file = GoalsFile(goals, model.arm.dim, model.n_joints)
+        for goal_values, starts in goals_file.chunks():  # every row checked before any work
+            model.task(goal_values, starts, allow_unreachable=allow_unreachable)
+
+        def chunks() -> Iterable[tuple[np.ndarray, np.ndarray | None]]:
+            return goals_file.chunks(PREDICT_CHUNK)
     else:
-        values = parse_floats(goal, "--goal")
-        if values is None or values.size != model.arm.dim:
-            got = 0 if values is None else values.size
-            raise ConfigurationError(
-                f"--goal needs {model.arm.dim} numbers for this {model.arm.dim}-D model "
-                f"({model.arm.spec}), got {got}"
-            )
-        goal_values = values[None]
-        starts = parse_floats(start, "--start")
-        if starts is not None:
-            if starts.size != model.n_joints:
-                raise ConfigurationError(
-                    f"--start needs {model.n_joints} angles (one per joint), got {starts.size}"
-                )
-            starts = starts[None]
-    result = predict_reaches(
-        model,
-        goal_values,
-        starts,
-        refine_updates=refine_updates,
-        refine_space=refine_space,
-        seed=seed,
-        rollout=rollout,
-        allow_unreachable=allow_unreachable,
-    )
-    task = result.task
-    query_s = result.query_time_s
-    predictions = result.per_goal()
-    executables = result.executables(
-        duration=execute_duration,
-        control_rate_hz=rate,
-        dynamics=dynamics_for(execution_arm),
-        arm=execution_arm,
-        self_collision=True,
-    )
-    for i, executable in enumerate(executables):
-        predictions[i].update(execution_report(executable, rate))
-    if out is not None:
-        for i in range(len(goal_values)):
-            path = out / f"trajectory_{i + 1:04d}.csv"
-            write_csv(path, *result.trajectory_table(i))
-            predictions[i]["trajectory_csv"] = str(path)
-            if control_rate_hz is not None:
-                predictions[i]["trajectory_files"] = write_trajectory_files(
-                    out, executables[i], rate, prefix=f"{i + 1:04d}_", arm=model.arm.spec
-                )
-    payload = {
+        one = _single_goal(goal, start, model)
+
+        def chunks() -> Iterable[tuple[np.ndarray, np.ndarray | None]]:
+            return [one]
+
+    head = {
         "model_dir": str(model_dir),
         "kind": model.kind,
         "arm": model.arm.spec,
@@ -150,19 +117,81 @@ def predict(
         "simulator": simulator,
         "controller": controller or ("servo" if simulator == "mujoco" else None),
         "perturbation": perturb,
-        "convergence_radius_m": task.radius,
-        "query_time_s": query_s,
-        "predictions": predictions,
     }
+    files: list[IO[str]] = []
     if out is not None:
-        (out / "predictions.json").write_text(json.dumps(to_jsonable(payload), indent=2) + "\n")
-    if as_json:
-        print_json(payload)
-    else:
-        for p in predictions:
-            verdict = "reached" if p["success"] else "NOT reached"
-            info(
-                f"goal {np.round(p['goal'], 4).tolist()}: {verdict}, final distance "
-                f"{1000 * p['final_distance_m']:.2f} mm, final q "
-                f"{np.round(p['final_q'], 4).tolist()}"
+        out.mkdir(parents=True, exist_ok=True)
+        files.append((out / "predictions.json").open("w"))
+    stream = JsonListStream(files + ([sys.stdout] if as_json else []), head, "predictions")
+    query_s, radius, done = 0.0, None, 0
+    for index, (goal_values, starts) in enumerate(chunks()):
+        result = predict_reaches(
+            model,
+            goal_values,
+            starts,
+            refine_updates=refine_updates,
+            refine_space=refine_space,
+            seed=chunk_seed(seed, index),
+            rollout=rollout,
+            allow_unreachable=allow_unreachable,
+        )
+        radius, query_s = result.task.radius, query_s + result.query_time_s
+        predictions = result.per_goal()
+        executables = result.executables(
+            duration=execute_duration,
+            control_rate_hz=rate,
+            dynamics=dynamics_for(execution_arm),
+            arm=execution_arm,
+            self_collision=True,
+        )
+        for i, executable in enumerate(executables):
+            predictions[i].update(execution_report(executable, rate))
+            number = done + i + 1
+            if out is not None:
+                path = out / f"trajectory_{number:04d}.csv"
+                write_csv(path, *result.trajectory_table(i))
+                predictions[i]["trajectory_csv"] = str(path)
+                if control_rate_hz is not None:
+                    predictions[i]["trajectory_files"] = write_trajectory_files(
+                        out, executable, rate, prefix=f"{number:04d}_", arm=model.arm.spec
+                    )
+            stream.add(predictions[i])
+            if not as_json:
+                _report(predictions[i])
+        done += len(predictions)
+    stream.close({"convergence_radius_m": radius, "query_time_s": query_s})
+    for handle in files:
+        handle.close()
+
+
+#: Goals predicted and executed at a time from a goals file.
+PREDICT_CHUNK = 4096
+
+
+def _single_goal(
+    goal: str | None, start: str | None, model: Any
+) -> tuple[np.ndarray, np.ndarray | None]:
+    values = parse_floats(goal, "--goal")
+    if values is None or values.size != model.arm.dim:
+        got = 0 if values is None else values.size
+        raise ConfigurationError(
+            f"--goal needs {model.arm.dim} numbers for this {model.arm.dim}-D model "
+            f"({model.arm.spec}), got {got}"
+        )
+    starts = parse_floats(start, "--start")
+    if starts is not None:
+        if starts.size != model.n_joints:
+            raise ConfigurationError(
+                f"--start needs {model.n_joints} angles (one per joint), got {starts.size}"
             )
+        starts = starts[None]
+    return values[None], starts
+
+
+def _report(p: dict[str, Any]) -> None:
+    verdict = "reached" if p["success"] else "NOT reached"
+    info(
+        f"goal {np.round(p['goal'], 4).tolist()}: {verdict}, final distance "
+        f"{1000 * p['final_distance_m']:.2f} mm, final q "
+        f"{np.round(p['final_q'], 4).tolist()}"
+    )
