@@ -21,7 +21,7 @@ from functools import cached_property
 
 import numpy as np
 
-from rtla._validate import integer, positive
+from rtla._validate import check_memory, integer, positive
 from rtla.errors import ConfigurationError
 
 
@@ -57,6 +57,11 @@ class RBFBasis:
             )
         if self.width is not None:
             positive(self.width, "basis width")
+        steps = self.duration / self.dt + 2
+        check_memory(
+            steps * self.n_basis * 8 * 4,
+            f"n_basis={self.n_basis} (--basis) over {steps:.3g} steps (--duration / --dt)",
+        )
 
     @cached_property
     def n_steps(self) -> int:

@@ -67,13 +67,15 @@ class SolveResult:
     wall_time_s: float = 0.0
 
 
-def _check_sizes(task: ReachTask, settings: PIBBSettings, n_tasks: int) -> None:
-    """Refuse updates / rollouts whose arrays cannot be allocated (before allocating)."""
-    n_basis, n_joints = task.theta_shape
-    steps = round(task.settings.duration / task.settings.dt) + 1
+def check_solve_sizes(
+    settings: PIBBSettings, n_tasks: int, theta_shape: tuple[int, int], steps: int, dim: int
+) -> None:
+    """Refuse ``updates`` / ``rollouts`` whose arrays for ``n_tasks`` tasks of
+    ``theta_shape`` over ``steps`` time steps cannot be allocated (before allocating)."""
+    n_basis, n_joints = theta_shape
     history = (settings.updates + 1) * n_tasks * (3 + n_joints) * 8
     check_memory(history, f"updates={settings.updates} (--updates) for {n_tasks} task(s)")
-    per_rollout = (3 * n_basis * n_joints + 4 * steps * (n_joints + task.arm.dim)) * 8
+    per_rollout = (3 * n_basis * n_joints + 4 * (steps + 1) * (n_joints + dim)) * 8
     check_memory(
         settings.rollouts * n_tasks * per_rollout,
         f"rollouts={settings.rollouts} (--rollouts) for {n_tasks} task(s)",
@@ -137,7 +139,7 @@ def solve(
     else:
         initial_theta = np.asarray(initial_theta, dtype=float)
         initial_theta = np.broadcast_to(initial_theta, (n_tasks, *task.theta_shape)).copy()
-    _check_sizes(task, settings, n_tasks)
+    check_solve_sizes(settings, n_tasks, task.theta_shape, task.basis.n_steps, task.arm.dim)
     optimiser = PIBB(initial_theta, settings=settings, seed=seed, covariance=initial_covariance)
 
     records = settings.updates + 1

@@ -5,7 +5,10 @@ Sub-commands live in their own modules and register on :data:`rtla.cli.app.app`.
 
 from __future__ import annotations
 
+import functools
 import sys
+import warnings
+from typing import Any
 
 from rtla.cli import babble as _babble  # noqa: F401  (registers the sub-command)
 from rtla.cli import check as _check  # noqa: F401  (registers the sub-command)
@@ -29,14 +32,23 @@ def main(argv: list[str] | None = None) -> int:
     argv = join_multi_value_options(sys.argv[1:] if argv is None else list(argv))
     if not argv:
         argv = ["--help"]
+    caught: list[str] = []
     try:
-        code = app(args=argv, standalone_mode=False, prog_name="rtla")
+        with warnings.catch_warnings():
+            warnings.simplefilter("default")
+            warnings.showwarning = lambda message, *args, **kwargs: caught.append(str(message))
+            refuse_empty_paths(argv)
+            code = _command().main(args=argv, standalone_mode=False, prog_name="rtla")
+        _warning_lines(caught)
     except ConfigurationError as error:
         _error_line(str(error))
         return 2
     except OSError as error:  # the file system refused (an --out that is a file, ...)
         where = f": {error.filename}" if error.filename else ""
         _error_line(f"{error.strerror or error}{where}")
+        return 2
+    except MemoryError:
+        _error_line("out of memory: the sizes given need more memory than this machine has")
         return 2
     except KeyboardInterrupt:
         _error_line("interrupted")
@@ -53,6 +65,29 @@ def main(argv: list[str] | None = None) -> int:
             return 130
         raise
     return code if isinstance(code, int) else 0
+
+
+#: Options whose value is a path: an empty one would silently mean the current directory.
+PATH_OPTIONS = ("--out", "--goals", "--limits", "--config", "--store")
+
+
+def refuse_empty_paths(argv: list[str]) -> None:
+    """Refuse ``--out ''`` (and every path option given an empty value)."""
+    for i, token in enumerate(argv):
+        name, equals, value = token.partition("=")
+        if name in PATH_OPTIONS and (
+            (equals and not value.strip())
+            or (not equals and i + 1 < len(argv) and not argv[i + 1].strip())
+        ):
+            raise ConfigurationError(f"{name} must name a path, got ''")
+
+
+def _warning_lines(messages: list[str]) -> None:
+    """Numerical warnings of a successful run, one line each (no source lines)."""
+    for message in list(dict.fromkeys(messages))[:3]:
+        stderr_console.print(
+            f"rtla: warning: {' '.join(message.split())}", highlight=False, markup=False
+        )
 
 
 #: Options that take one number per axis or joint (``--goal X Y``, ``--start Q1 .. QN``).
@@ -88,6 +123,15 @@ def join_multi_value_options(argv: list[str]) -> list[str]:
                 i += 1
             joined.append(",".join(values))
     return joined
+
+
+@functools.cache
+def _command() -> Any:
+    """The click command of :data:`app`, built once (typer rebuilds it on every call,
+    which costs more than most refusals)."""
+    import typer
+
+    return typer.main.get_command(app)
 
 
 def _error_line(message: str) -> None:

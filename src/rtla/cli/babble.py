@@ -23,6 +23,7 @@ from rtla.cli.sizes import check_store_size
 from rtla.errors import ConfigurationError
 from rtla.parallel import BACKENDS
 from rtla.pibb import PIBBSettings
+from rtla.solve import check_solve_sizes
 from rtla.store import STORE_NAME
 from rtla.task import ReachSettings
 
@@ -153,6 +154,14 @@ def babble(
             "plateau_updates": plateau,
             "stop_on_success": stop_on_success,
         },
+    )
+    reach_settings = config.reach()
+    check_solve_sizes(
+        config.pibb(),
+        config.chunk_size,
+        (reach_settings.n_basis, arm_model.n_joints),
+        reach_settings.basis().n_steps,
+        arm_model.dim,
     )
     if not resume and (out / STORE_NAME).exists():
         raise ConfigurationError(

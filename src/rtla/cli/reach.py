@@ -53,7 +53,7 @@ from rtla.errors import ConfigurationError
 from rtla.execute.plan import executable_reach
 from rtla.pibb import PIBBSettings
 from rtla.report import execution_report, history_table, reach_report
-from rtla.solve import SolveResult, solve
+from rtla.solve import SolveResult, check_solve_sizes, solve
 from rtla.task import ReachSettings, ReachTask
 
 
@@ -141,6 +141,7 @@ def reach(
         initial_covariance=initial_covariance,
         stop_on_success=stop_on_success,
     )
+    check_solve_sizes(pibb, 1, task.theta_shape, task.basis.n_steps, arm_model.dim)
     with progress_bar("PI^BB updates", updates + 1, enabled=True) as advance:
         result = solve(task, seed=seed, settings=pibb, progress=lambda update, running: advance())
     executable = executable_reach(
