@@ -116,6 +116,29 @@ def _origin(joint: ElementTree.Element, name: str) -> np.ndarray:
     return transform
 
 
+#: Deepest element nesting accepted in a URDF (real ones nest about 5 deep; the
+#: readers that serialise it for MuJoCo recurse once per level).
+MAX_DEPTH = 64
+
+
+def _parse(path: Path) -> ElementTree.Element:
+    """The root of the URDF XML, refusing invalid XML and absurd nesting."""
+    depth = 0
+    try:
+        events = ElementTree.iterparse(path, events=("start", "end"))
+        for event, _ in events:
+            depth += 1 if event == "start" else -1
+            if depth > MAX_DEPTH:
+                raise ConfigurationError(
+                    f"URDF file {str(path)!r} nests elements more than {MAX_DEPTH} deep"
+                )
+        return events.root  # type: ignore[attr-defined]
+    except ElementTree.ParseError as error:
+        raise ConfigurationError(f"URDF file {str(path)!r} is not valid XML: {error}") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise ConfigurationError(f"URDF file {str(path)!r} cannot be read: {error}") from None
+
+
 def read_chain(
     path: str | Path, base_link: str, tip_link: str
 ) -> tuple[list[ChainJoint], np.ndarray, str]:
@@ -145,12 +168,11 @@ def read_chain(
         links, or a joint on it is of an unsupported type (floating, planar).
     """
     path = Path(path)
+    if path.is_dir():
+        raise ConfigurationError(f"URDF file {str(path)!r} is a directory")
     if not path.is_file():
         raise ConfigurationError(f"URDF file {str(path)!r} not found")
-    try:
-        root = ElementTree.parse(path).getroot()
-    except ElementTree.ParseError as error:
-        raise ConfigurationError(f"URDF file {str(path)!r} is not valid XML: {error}") from None
+    root = _parse(path)
     if root.tag != "robot":
         raise ConfigurationError(f"{str(path)!r} is not a URDF file (root <{root.tag}>)")
     links = {link.get("name") for link in root.findall("link")}
@@ -162,7 +184,13 @@ def read_chain(
     for joint in root.findall("joint"):  # direct children only (not <transmission> ones)
         child = joint.find("child")
         if child is not None and child.get("link") is not None:
-            parent_joint[str(child.get("link"))] = joint
+            link = str(child.get("link"))
+            if link in parent_joint:  # a tree: one parent joint per link
+                raise ConfigurationError(
+                    f"URDF {path.name}: link {link!r} is the child of two joints "
+                    f"({parent_joint[link].get('name')!r} and {joint.get('name')!r})"
+                )
+            parent_joint[link] = joint
     path_joints: list[ElementTree.Element] = []
     visited: set[str] = set()
     link = tip_link

@@ -10,6 +10,9 @@ import typer
 
 from rtla.errors import ConfigurationError
 
+#: Most PI^BB updates ``--refine`` runs from each prediction (a refinement is a few; a
+#: from-scratch solve is 100).
+MAX_REFINE_UPDATES = 100_000
 #: ``--refine U``: PI^BB updates from each prediction.
 RefineUpdates = Annotated[
     int, typer.Option("--refine", help="PI^BB updates from each prediction (0: one-shot).")
@@ -24,8 +27,10 @@ RefineSpace = Annotated[
 def check_refine(updates: int, space: str, simulator: str = "kinematic") -> None:
     from rtla.rtm.refinement import REFINE_SPACES
 
-    if updates < 0:
-        raise ConfigurationError(f"--refine must be >= 0, got {updates}")
+    if not 0 <= updates <= MAX_REFINE_UPDATES:
+        raise ConfigurationError(
+            f"--refine must be 0 to {MAX_REFINE_UPDATES} PI^BB updates, got {updates}"
+        )
     if space not in REFINE_SPACES:
         raise ConfigurationError(
             f"--refine-space must be one of {', '.join(REFINE_SPACES)}, got {space!r}"
