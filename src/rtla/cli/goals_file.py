@@ -77,14 +77,15 @@ class GoalsFile:
             raise ConfigurationError(f"goals file {self.path} has no goal rows")
 
     def _rows(self) -> Iterator[tuple[int, list[str]]]:
-        """(line number, cells) of every non-blank row, the header first."""
+        """(line number, cells) of every row that is not empty, the header first (rows
+        of blank cells come too: :meth:`_parse_slowly` skips them)."""
         line = 0
         try:
             with self.path.open(encoding="utf-8-sig", newline="") as handle:
                 reader = csv.reader(handle)
                 for row in reader:
-                    line = reader.line_num
-                    if any(cell.strip() for cell in row):
+                    if row:
+                        line = reader.line_num
                         yield line, row
         except UnicodeDecodeError:
             raise ConfigurationError(
@@ -99,7 +100,7 @@ class GoalsFile:
             raise ConfigurationError(f"goals file {self.path}: {error.strerror}") from None
 
     def _header(self) -> list[str]:
-        first = next(self._rows(), None)
+        first = next((r for r in self._rows() if any(c.strip() for c in r[1])), None)
         if first is None:
             raise ConfigurationError(f"goals file {self.path} is empty")
         line, cells = first
@@ -125,19 +126,51 @@ class GoalsFile:
     def chunks(self, size: int = CHUNK_ROWS) -> Iterator[tuple[np.ndarray, np.ndarray | None]]:
         """``(goals (G, dim), starts (G, N) or None)`` of up to ``size`` rows at a time."""
         rows = self._rows()
-        next(rows)  # the header
-        values: list[list[float]] = []
+        for _, cells in rows:  # up to and including the header
+            if any(cell.strip() for cell in cells):
+                break
+        lines: list[int] = []
+        block: list[list[str]] = []
         for line, cells in rows:
-            values.append(self._parse(line, cells))
-            if len(values) == size:
-                yield self._split(values)
-                values = []
-        if values:
-            yield self._split(values)
+            lines.append(line)
+            block.append(cells)
+            if len(block) == size:
+                table = self._parse_block(lines, block)
+                if len(table):
+                    yield self._split(table)
+                lines, block = [], []
+        if block:
+            table = self._parse_block(lines, block)
+            if len(table):
+                yield self._split(table)
 
-    def _split(self, values: list[list[float]]) -> tuple[np.ndarray, np.ndarray | None]:
-        table = np.array(values, dtype=float)
+    def _split(self, table: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         return table[:, : self.dim], (table[:, self.dim :] if self.has_starts else None)
+
+    def _parse_block(self, lines: list[int], block: list[list[str]]) -> np.ndarray:
+        """The numbers of a block of rows: all at once when every cell is plain,
+        else row by row (which names the first bad line)."""
+        lengths = set(map(len, block))
+        if max(lengths) <= self.width and min(lengths) > max(self._positions):
+            columns = [[row[p] for row in block] for p in self._positions]
+            longest = max(max(map(len, column)) for column in columns)
+            text = "".join("".join(column) for column in columns)
+            if longest <= MAX_CELL and text.isascii() and "_" not in text:
+                try:
+                    table = np.array(columns, dtype=float).T
+                except ValueError:
+                    table = None
+                if table is not None and np.all(np.isfinite(table)):
+                    return np.ascontiguousarray(table)
+        return self._parse_slowly(lines, block)
+
+    def _parse_slowly(self, lines: list[int], block: list[list[str]]) -> np.ndarray:
+        values = [
+            self._parse(line, cells)
+            for line, cells in zip(lines, block, strict=True)
+            if any(cell.strip() for cell in cells)
+        ]
+        return np.array(values, dtype=float).reshape(len(values), len(self.columns))
 
     def _parse(self, line: int, cells: list[str]) -> list[float]:
         if len(cells) > self.width:
