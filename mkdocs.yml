@@ -59,6 +59,7 @@ nav:
   - Robot output: robot.md
   - Self-collision: collision.md
   - Architecture: architecture.md
+  - Reliability: reliability.md
   - Measured results:
       - Core: benchmarks/core.md
       - PDFF: benchmarks/pdff.md
@@ -71,6 +72,8 @@ nav:
       - Robot limits: benchmarks/limits.md
       - Autodiff: benchmarks/autodiff.md
       - Self-collision: benchmarks/collision.md
+      - Goals files: benchmarks/goals_io.md
+      - Hostile input: benchmarks/hostile.md
   - API reference:
       - rtla: reference/rtla.md
       - rtla.arms: reference/rtla.arms.md

@@ -1,4 +1,4 @@
-"""Goals files streamed: peak memory and time of ``rtla evaluate --goals`` and ``rtla predict --goals``.
+"""Goals files streamed: peak memory and time of `rtla evaluate/predict --goals`.
 
 Run from the repository root::
 
@@ -126,10 +126,26 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as root:
         model = Path(root) / "model"
         subprocess.run(
-            rtla_command("babble", "--arm", ARM, "--goals", "60", "--chunk-size", "30",
-                         "--backend", "serial", "--model", "nearest", "--out", str(model),
-                         "--no-plots", "--json"),
-            check=True, capture_output=True, env=child_env(),
+            rtla_command(
+                "babble",
+                "--arm",
+                ARM,
+                "--goals",
+                "60",
+                "--chunk-size",
+                "30",
+                "--backend",
+                "serial",
+                "--model",
+                "nearest",
+                "--out",
+                str(model),
+                "--no-plots",
+                "--json",
+            ),
+            check=True,
+            capture_output=True,
+            env=child_env(),
         )
         for command, rows_list in sizes.items():
             for rows in rows_list:
@@ -138,8 +154,16 @@ def main() -> None:
                 out = Path(root) / f"out_{command}_{rows}"
                 extra = ["--no-scratch", "--no-plots"] if command == "evaluate" else []
                 result = measured(
-                    rtla_command(command, str(model), "--goals", str(goals), "--out", str(out),
-                                 "--json", *extra)
+                    rtla_command(
+                        command,
+                        str(model),
+                        "--goals",
+                        str(goals),
+                        "--out",
+                        str(out),
+                        "--json",
+                        *extra,
+                    )
                 )
                 runs.append({"command": command, "rows": rows, "file_mb": file_mb, **result})
                 print(runs[-1], file=sys.stderr)

@@ -36,6 +36,9 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import seed as hypothesis_seed  # noqa: E402
+
 from _report import machine_description, write_report  # noqa: E402
 from hostile_strategies import (  # noqa: E402
     ARM,
@@ -50,11 +53,9 @@ from hostile_strategies import (  # noqa: E402
     violations,
     write_case,
 )
-from hypothesis import HealthCheck, given, settings  # noqa: E402
-from hypothesis import seed as hypothesis_seed  # noqa: E402
 
 #: Share of the cases per family (the CI suite's proportions).
-SHARES = {"cli": 800, "goals": 500, "urdf": 300, "model": 500, "store": 8}
+SHARES = {"cli": 700, "goals": 500, "urdf": 300, "model": 600, "store": 8}
 #: Reading a malformed store may rewrite it until the store is opened read-only.
 STORE_PENDING = ("model/babble.sqlite", "model/babble.sqlite-wal", "model/babble.sqlite-shm")
 
@@ -65,8 +66,23 @@ def build_fixtures(root: Path) -> dict[str, Path]:
     nearest = root / "nearest"
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         code = main(
-            ["babble", "--arm", ARM, "--goals", "20", "--chunk-size", "20", "--backend",
-             "serial", "--model", "nearest", "--out", str(nearest), "--no-plots", "--json"]
+            [
+                "babble",
+                "--arm",
+                ARM,
+                "--goals",
+                "20",
+                "--chunk-size",
+                "20",
+                "--backend",
+                "serial",
+                "--model",
+                "nearest",
+                "--out",
+                str(nearest),
+                "--no-plots",
+                "--json",
+            ]
         )
     assert code == 0
     amortised = Path(__file__).resolve().parents[1] / "tests/data/amortised_v1/planar_posture_fixed"

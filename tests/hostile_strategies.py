@@ -37,19 +37,75 @@ CASE_TIMEOUT_S = 30.0
 
 # ---------------------------------------------------------------- hostile atoms
 NUMBERS = [
-    "0", "1", "2", "3", "-1", "-0", "0.5", "-0.3", "1e12", "1000000000000",
-    "99999999999999999999", "1e308", "-1e308", "1e-300", "nan", "NaN", "inf", "-inf",
-    "1_0", "0x10", "", " ", "abc", "\u0663", "1,2", "--", "1e", "+", "0.0001",
+    "0",
+    "1",
+    "2",
+    "3",
+    "-1",
+    "-0",
+    "0.5",
+    "-0.3",
+    "1e12",
+    "1000000000000",
+    "99999999999999999999",
+    "1e308",
+    "-1e308",
+    "1e-300",
+    "nan",
+    "NaN",
+    "inf",
+    "-inf",
+    "1_0",
+    "0x10",
+    "",
+    " ",
+    "abc",
+    "\u0663",
+    "1,2",
+    "--",
+    "1e",
+    "+",
+    "0.0001",
 ]
 TEXTS = [
-    "", " ", "x", "posture", "theta", "kinematic", "mujoco", "servo", "computed_torque",
-    "auto", "position", "position,velocity", "velocity", "\x00", "\u202e", "é", "a" * 5000,
-    "../../../etc/passwd", "/dev/null", "-", "--json",
+    "",
+    " ",
+    "x",
+    "posture",
+    "theta",
+    "kinematic",
+    "mujoco",
+    "servo",
+    "computed_torque",
+    "auto",
+    "position",
+    "position,velocity",
+    "velocity",
+    "\x00",
+    "\u202e",
+    "é",
+    "a" * 5000,
+    "../../../etc/passwd",
+    "/dev/null",
+    "-",
+    "--json",
 ]
 ARMS = [
-    ARM, "planar:0.5,0.3", "human", "planar:", "planar:1,nan", "planar:-1,1", "planar:1e308",
-    "planar:0,0", "urdf:", "urdf:../../../etc/passwd:a:b", "urdf:missing.urdf:base:tip",
-    "nope", "", "planar:1_0", "planar:" + ",".join(["0.1"] * 40),
+    ARM,
+    "planar:0.5,0.3",
+    "human",
+    "planar:",
+    "planar:1,nan",
+    "planar:-1,1",
+    "planar:1e308",
+    "planar:0,0",
+    "urdf:",
+    "urdf:../../../etc/passwd:a:b",
+    "urdf:missing.urdf:base:tip",
+    "nope",
+    "",
+    "planar:1_0",
+    "planar:" + ",".join(["0.1"] * 40),
 ]
 PATHS = ["out", "out/sub", "afile", "afile/below", "", ".", "/dev/null", "adir", "ro/out"]
 
@@ -74,11 +130,32 @@ class Case:
 
 # ---------------------------------------------------------------- CLI arguments
 BASE_ARGS = {
-    "reach": ["reach", "--arm", ARM, "--goal", "0.4", "0.3", "--updates", "2", "--rollouts", "3",
-              "--no-plots", "--json"],
+    "reach": [
+        "reach",
+        "--arm",
+        ARM,
+        "--goal",
+        "0.4",
+        "0.3",
+        "--updates",
+        "2",
+        "--rollouts",
+        "3",
+        "--no-plots",
+        "--json",
+    ],
     "predict": ["predict", "model", "--goal", "0.4", "0.3", "--json"],
-    "evaluate": ["evaluate", "model", "--n", "4", "--no-scratch", "--no-plots", "--json",
-                 "--out", "out"],
+    "evaluate": [
+        "evaluate",
+        "model",
+        "--n",
+        "4",
+        "--no-scratch",
+        "--no-plots",
+        "--json",
+        "--out",
+        "out",
+    ],
 }
 #: Flags whose (valid) values make a run long; they only get hostile values that are refused.
 _SLOW = {"--simulator", "--refine", "--n", "--control-rate", "--controller", "--perturb"}
@@ -134,11 +211,34 @@ def _goal_rows(draw: st.DrawFn, n: int) -> list[list[str]]:
 
 
 GOALS_MUTATIONS = [
-    "none", "bom", "latin1", "random_bytes", "huge_cell", "huge_field", "extra_cell",
-    "missing_cell", "duplicate_column", "underscore", "nan", "inf", "blank_lines",
-    "quoted_newline", "nul", "empty", "header_only", "directory", "symlink_dir", "crlf",
-    "wrong_header", "z_column", "start_columns", "bad_start", "unicode_digit", "text",
-    "truncated", "many_columns",
+    "none",
+    "bom",
+    "latin1",
+    "random_bytes",
+    "huge_cell",
+    "huge_field",
+    "extra_cell",
+    "missing_cell",
+    "duplicate_column",
+    "underscore",
+    "nan",
+    "inf",
+    "blank_lines",
+    "quoted_newline",
+    "nul",
+    "empty",
+    "header_only",
+    "directory",
+    "symlink_dir",
+    "crlf",
+    "wrong_header",
+    "z_column",
+    "start_columns",
+    "bad_start",
+    "unicode_digit",
+    "text",
+    "truncated",
+    "many_columns",
 ]
 
 
@@ -154,10 +254,13 @@ def goals_cases(draw: st.DrawFn) -> Case:
     elif mutation == "missing_cell":
         rows[row] = rows[row][:1]
     elif mutation == "duplicate_column":
-        header, rows = ["x", "y", "x"], [r + [r[0]] for r in rows]
+        header, rows = ["x", "y", "x"], [[*r, r[0]] for r in rows]
     elif mutation in ("underscore", "nan", "inf", "unicode_digit", "text"):
         rows[row][draw(st.integers(0, 1))] = {
-            "underscore": "0_1", "nan": "nan", "inf": "-inf", "unicode_digit": "\u0660.1",
+            "underscore": "0_1",
+            "nan": "nan",
+            "inf": "-inf",
+            "unicode_digit": "\u0660.1",
             "text": draw(st.text(max_size=8)).replace(",", "").replace('"', ""),
         }[mutation]
     elif mutation == "huge_cell":
@@ -165,11 +268,11 @@ def goals_cases(draw: st.DrawFn) -> Case:
     elif mutation == "wrong_header":
         header = ["a", "b"]
     elif mutation == "z_column":
-        header, rows = ["x", "y", "z"], [r + ["0"] for r in rows]
+        header, rows = ["x", "y", "z"], [[*r, "0"] for r in rows]
     elif mutation == "start_columns":
-        header, rows = header + ["q1", "q2", "q3"], [r + ["0", "0.1", "-0.1"] for r in rows]
+        header, rows = [*header, "q1", "q2", "q3"], [[*r, "0", "0.1", "-0.1"] for r in rows]
     elif mutation == "bad_start":
-        header, rows = header + ["q1", "q2"], [r + ["0", "0.1"] for r in rows]
+        header, rows = [*header, "q1", "q2"], [[*r, "0", "0.1"] for r in rows]
     elif mutation == "many_columns":
         header = header + [f"c{i}" for i in range(300)]
         rows = [r + ["1"] * 300 for r in rows]
@@ -228,10 +331,31 @@ def _urdf(joints: list[dict[str, str]], links: list[str]) -> str:
 
 
 URDF_MUTATIONS = [
-    "none", "text_xyz", "nan_xyz", "nan_limit", "text_limit", "inf_limit", "reversed_limit",
-    "cycle", "self_loop", "missing_tip", "bad_type", "zero_axis", "truncated", "latin1",
-    "entity_bomb", "deep_nesting", "empty", "not_xml", "huge_number", "directory", "no_robot",
-    "two_parents", "fixed_only", "continuous", "prismatic",
+    "none",
+    "text_xyz",
+    "nan_xyz",
+    "nan_limit",
+    "text_limit",
+    "inf_limit",
+    "reversed_limit",
+    "cycle",
+    "self_loop",
+    "missing_tip",
+    "bad_type",
+    "zero_axis",
+    "truncated",
+    "latin1",
+    "entity_bomb",
+    "deep_nesting",
+    "empty",
+    "not_xml",
+    "huge_number",
+    "directory",
+    "no_robot",
+    "two_parents",
+    "fixed_only",
+    "continuous",
+    "prismatic",
 ]
 
 
@@ -281,10 +405,14 @@ def urdf_cases(draw: st.DrawFn) -> Case:
     elif mutation == "latin1":
         data = data.replace(b'name="r"', 'name="r\u00e9"'.encode("latin-1"))
     elif mutation == "entity_bomb":
-        bomb = '<!DOCTYPE r [<!ENTITY a "aaaaaaaaaa">' + "".join(
-            f'<!ENTITY {chr(98 + i)} "{("&" + chr(97 + i) + ";") * 10}">' for i in range(8)
-        ) + "]>"
-        data = data.replace(b"<robot", bomb.encode() + b'<robot', 1).replace(
+        bomb = (
+            '<!DOCTYPE r [<!ENTITY a "aaaaaaaaaa">'
+            + "".join(
+                f'<!ENTITY {chr(98 + i)} "{("&" + chr(97 + i) + ";") * 10}">' for i in range(8)
+            )
+            + "]>"
+        )
+        data = data.replace(b"<robot", bomb.encode() + b"<robot", 1).replace(
             b'name="r"', b'name="&i;"', 1
         )
     elif mutation == "deep_nesting":
@@ -296,8 +424,19 @@ def urdf_cases(draw: st.DrawFn) -> Case:
     elif mutation == "directory":
         data = None
     goal = draw(st.sampled_from([["0.2", "0", "0.3"], ["0", "0.1", "0.5"], ["5", "5", "5"]]))
-    args = ["reach", "--arm", "urdf:robot.urdf:base:tip", "--goal", *goal, "--updates", "2",
-            "--rollouts", "3", "--no-plots", "--json"]
+    args = [
+        "reach",
+        "--arm",
+        "urdf:robot.urdf:base:tip",
+        "--goal",
+        *goal,
+        "--updates",
+        "2",
+        "--rollouts",
+        "3",
+        "--no-plots",
+        "--json",
+    ]
     if draw(st.booleans()):
         args.append("--allow-unreachable")
     name = "robot.urdf/" if data is None else "robot.urdf"
@@ -307,16 +446,40 @@ def urdf_cases(draw: st.DrawFn) -> Case:
 # ---------------------------------------------------------------- model folders
 JSON_VALUES = st.recursive(
     st.none() | st.booleans() | st.integers(-(2**70), 2**70) | st.floats() | st.text(max_size=8),
-    lambda children: st.lists(children, max_size=3)
-    | st.dictionaries(st.text(max_size=5), children, max_size=3),
+    lambda children: (
+        st.lists(children, max_size=3) | st.dictionaries(st.text(max_size=5), children, max_size=3)
+    ),
     max_leaves=8,
 )
 MODEL_MUTATIONS = [
-    "none", "json_key_deleted", "json_value", "json_nested_value", "json_truncated",
-    "json_latin1", "json_deep", "json_not_object", "format_version", "arm_escape",
-    "arm_absolute", "arm_other", "kind_unknown", "array_list", "npz_truncated", "npz_random",
-    "npz_empty", "npz_flip", "npz_nan", "npz_shape", "npz_dtype", "npz_object",
-    "npz_extra", "npz_bomb", "npz_symlink", "json_symlink_dir", "npz_directory", "npz_big_header",
+    "none",
+    "json_key_deleted",
+    "json_value",
+    "json_nested_value",
+    "json_truncated",
+    "json_latin1",
+    "json_deep",
+    "json_not_object",
+    "format_version",
+    "arm_escape",
+    "arm_absolute",
+    "arm_other",
+    "kind_unknown",
+    "array_list",
+    "npz_truncated",
+    "npz_random",
+    "npz_empty",
+    "npz_flip",
+    "npz_nan",
+    "npz_shape",
+    "npz_dtype",
+    "npz_object",
+    "npz_extra",
+    "npz_bomb",
+    "npz_symlink",
+    "json_symlink_dir",
+    "npz_directory",
+    "npz_big_header",
 ]
 
 
@@ -406,7 +569,12 @@ def mutate_model(
     elif mutation == "json_latin1":
         text = text.replace(b'"format"', '"f\u00f6rmat"'.encode("latin-1"), 1)
     elif mutation == "json_deep":
-        text = b'{"format": "rtla-model", "format_version": 1, "kind": ' + b"[" * 100_000 + b"]" * 100_000 + b"}"
+        text = (
+            b'{"format": "rtla-model", "format_version": 1, "kind": '
+            + b"[" * 100_000
+            + b"]" * 100_000
+            + b"}"
+        )
     elif mutation == "json_not_object":
         text = draw(st.sampled_from([b"[]", b"null", b"1", b'"rtla-model"']))
     elif mutation == "json_symlink_dir":
@@ -415,7 +583,9 @@ def mutate_model(
 
 
 @st.composite
-def model_cases(draw: st.DrawFn, models: dict[str, tuple[dict[str, Any], dict[str, np.ndarray], bytes]]) -> Case:
+def model_cases(
+    draw: st.DrawFn, models: dict[str, tuple[dict[str, Any], dict[str, np.ndarray], bytes]]
+) -> Case:
     """``predict`` (or ``evaluate``) on a mutated copy of a valid model folder."""
     kind = draw(st.sampled_from(sorted(models)))
     document, arrays, npz = models[kind]
@@ -429,8 +599,16 @@ def model_cases(draw: st.DrawFn, models: dict[str, tuple[dict[str, Any], dict[st
 
 
 # ---------------------------------------------------------------- stores
-STORE_MUTATIONS = ["none", "truncated", "random", "empty", "flip", "drop_table", "wrong_types",
-                   "directory"]
+STORE_MUTATIONS = [
+    "none",
+    "truncated",
+    "random",
+    "empty",
+    "flip",
+    "drop_table",
+    "wrong_types",
+    "directory",
+]
 
 
 @st.composite
@@ -508,7 +686,10 @@ def _mutate_store(path: Path, mutation: str, cut: float) -> None:
         path.write_bytes(data[:index] + bytes([data[index] ^ 0xFF]) + data[index + 1 :])
     elif mutation in ("drop_table", "wrong_types"):
         with contextlib.closing(sqlite3.connect(path)) as connection:
-            tables = [r[0] for r in connection.execute("select name from sqlite_master where type='table'")]
+            tables = [
+                r[0]
+                for r in connection.execute("select name from sqlite_master where type='table'")
+            ]
             table = tables[int(cut * (len(tables) - 1))]
             if mutation == "drop_table":
                 connection.execute(f"drop table {table}")
@@ -524,7 +705,9 @@ def _mutate_store(path: Path, mutation: str, cut: float) -> None:
 
 
 def run_case(
-    args: list[str], workdir: Path, allowed: tuple[str, ...] = ("out",),
+    args: list[str],
+    workdir: Path,
+    allowed: tuple[str, ...] = ("out",),
     timeout: float = CASE_TIMEOUT_S,
 ) -> Outcome:
     """Run ``rtla ARGS`` in-process in ``workdir``; a file that appears or changes in
@@ -548,7 +731,7 @@ def run_case(
             code = main(list(args))
     except CaseTimeout:
         code = "hang"
-    except BaseException as error:  # noqa: BLE001 - anything escaping main is a defect
+    except BaseException as error:
         code = f"escaped {type(error).__name__}: {error}"[:300]
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
@@ -559,7 +742,8 @@ def run_case(
 
     def permitted(name: str) -> bool:  # inside an --out, or a folder on the way to one
         return any(
-            name == a or name.startswith(a + "/") or a.startswith(name + "/") for a in allowed
+            a == "." or name == a or name.startswith(a + "/") or a.startswith(name + "/")
+            for a in allowed
         )
 
     changed = [
@@ -576,7 +760,7 @@ def allowed_outputs(args: list[str]) -> tuple[str, ...]:
             allowed.append(os.path.normpath(args[i + 1]))
     if args and args[0] == "evaluate" and "--out" not in args and len(args) > 1:
         allowed.append(os.path.join(args[1], "evaluation"))
-    return tuple(a for a in allowed if a not in ("", "."))
+    return tuple(a for a in allowed if a != "")
 
 
 def violations(outcome: Outcome) -> list[str]:

@@ -20,6 +20,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+
+from conftest import run_rtla
 from hostile_strategies import (
     ARM,
     Case,
@@ -33,9 +36,6 @@ from hostile_strategies import (
     violations,
     write_case,
 )
-from hypothesis import HealthCheck, given, settings
-
-from conftest import run_rtla
 
 SCALE = float(os.environ.get("RTLA_HOSTILE_SCALE", "1"))
 AMORTISED = Path(__file__).parent / "data" / "amortised_v1" / "planar_posture_fixed"
@@ -61,8 +61,23 @@ def fixtures(tmp_path_factory):
     nearest = root / "nearest"
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         code = main(
-            ["babble", "--arm", ARM, "--goals", "20", "--chunk-size", "20", "--backend",
-             "serial", "--model", "nearest", "--out", str(nearest), "--no-plots", "--json"]
+            [
+                "babble",
+                "--arm",
+                ARM,
+                "--goals",
+                "20",
+                "--chunk-size",
+                "20",
+                "--backend",
+                "serial",
+                "--model",
+                "nearest",
+                "--out",
+                str(nearest),
+                "--no-plots",
+                "--json",
+            ]
         )
     assert code == 0
     return {"nearest": nearest, "amortised": AMORTISED}
@@ -92,7 +107,7 @@ def _check(case: Case, fixtures, extra_allowed: tuple[str, ...] = ()) -> None:
         shutil.rmtree(workdir, ignore_errors=True)
 
 
-@_settings(800)
+@_settings(700)
 @given(case=cli_cases())
 def test_hostile_command_lines(case, fixtures):
     _check(case, fixtures)
@@ -112,7 +127,7 @@ def test_hostile_urdfs(case, fixtures):
 
 @pytest.mark.parametrize("family", ["model"])
 def test_hostile_model_folders(family, fixtures, models):
-    @_settings(500)
+    @_settings(600)
     @given(case=model_cases(models))
     def run(case):
         _check(case, fixtures)

@@ -44,8 +44,21 @@ def _refused(*args) -> str:
 def model_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("validation") / "model"
     code, _, err = _run(
-        "babble", "--arm", ARM, "--goals", 20, "--chunk-size", 20, "--backend", "serial",
-        "--model", "nearest", "--out", out, "--no-plots", "--json",
+        "babble",
+        "--arm",
+        ARM,
+        "--goals",
+        20,
+        "--chunk-size",
+        20,
+        "--backend",
+        "serial",
+        "--model",
+        "nearest",
+        "--out",
+        out,
+        "--no-plots",
+        "--json",
     )
     assert code == 0, err
     return out
@@ -113,8 +126,15 @@ def test_evaluate_streams_a_goals_file_into_its_csv(model_dir, tmp_path):
     path = tmp_path / "goals.csv"
     path.write_text("x,y\n" + "\n".join(f"{float(a)!r},{float(b)!r}" for a, b in goals) + "\n")
     code, stdout, err = _run(
-        "evaluate", model_dir, "--goals", path, "--no-scratch", "--no-plots", "--out",
-        tmp_path / "out", "--json",
+        "evaluate",
+        model_dir,
+        "--goals",
+        path,
+        "--no-scratch",
+        "--no-plots",
+        "--out",
+        tmp_path / "out",
+        "--json",
     )
     assert code == 0, err
     written = np.loadtxt(tmp_path / "out" / "evaluation_goals.csv", delimiter=",", skiprows=1)

@@ -149,9 +149,7 @@ def summarise(
         result["refined"] = _metrics(distance, joined("cost_refined"), radius)
         result["refined"]["updates"] = int(refine_updates)
         result["refined"]["space"] = refine_space
-        result["refined"]["within_0.1pct_reach"] = float(
-            np.mean(distance < 1e-3 * model.arm.reach)
-        )
+        result["refined"]["within_0.1pct_reach"] = float(np.mean(distance < 1e-3 * model.arm.reach))
         result["refined"]["time_per_goal_s"] = sum(p["refine_time_s"] for p in parts) / n
         result["distance_refined"] = distance
     if "distance_scratch" in parts[0]:

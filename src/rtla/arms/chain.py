@@ -167,8 +167,8 @@ class SerialChain(Arm):
             return False
         theirs = other.limits.position
         return bool(
-            np.array_equal(self._steps, getattr(other, "_steps", None))
-            and np.array_equal(self.prismatic, getattr(other, "prismatic", None))
+            np.array_equal(self._steps, np.asarray(getattr(other, "_steps", ())))
+            and np.array_equal(self.prismatic, np.asarray(getattr(other, "prismatic", ())))
             and np.array_equal(self.limits.position, theirs)
         )
 

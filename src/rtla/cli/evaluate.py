@@ -98,7 +98,10 @@ def evaluate(
 
         def chunks() -> Iterator[tuple[Any, Any]]:
             for first in range(0, n, CHUNK_ROWS):
-                yield heldout[first : first + CHUNK_ROWS], heldout_starts[first : first + CHUNK_ROWS]
+                yield (
+                    heldout[first : first + CHUNK_ROWS],
+                    heldout_starts[first : first + CHUNK_ROWS],
+                )
 
         source = "uniform over the reachable set"
     out_dir = out if out is not None else model_dir / "evaluation"

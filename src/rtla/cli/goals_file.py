@@ -89,8 +89,7 @@ class GoalsFile:
                         yield line, row
         except UnicodeDecodeError:
             raise ConfigurationError(
-                f"goals file {self.path}, line {_first_undecodable_line(self.path)}: "
-                "not UTF-8 text"
+                f"goals file {self.path}, line {_first_undecodable_line(self.path)}: not UTF-8 text"
             ) from None
         except csv.Error as error:
             raise ConfigurationError(

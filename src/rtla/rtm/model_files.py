@@ -46,7 +46,9 @@ _READ_ERRORS = (
 )
 
 
-def declared_arrays(document: dict[str, Any], where: Path) -> dict[str, tuple[tuple[int, ...], str]]:
+def declared_arrays(
+    document: dict[str, Any], where: Path
+) -> dict[str, tuple[tuple[int, ...], str]]:
     """``model.json``'s ``arrays`` as ``{name: (shape, dtype)}``, checked for types."""
     listed = document.get("arrays")
     if not isinstance(listed, dict):
