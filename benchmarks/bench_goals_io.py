@@ -116,6 +116,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--evaluate-rows", default="500000,1000000,5000000")
     parser.add_argument("--predict-rows", default="1000,2000,4000")
+    parser.add_argument(
+        "--keep",
+        action="store_true",
+        help="keep the runs of results/goals_io.json that this run does not repeat",
+    )
     options = parser.parse_args()
     sizes = {
         "evaluate": [int(x) for x in options.evaluate_rows.split(",") if x],
@@ -168,6 +173,16 @@ def main() -> None:
                 runs.append({"command": command, "rows": rows, "file_mb": file_mb, **result})
                 print(runs[-1], file=sys.stderr)
                 goals.unlink()
+    if options.keep:
+        import json
+
+        from _report import RESULTS
+
+        done = {(r["command"], r["rows"]) for r in runs}
+        earlier = json.loads((RESULTS / "goals_io.json").read_text())["runs"]
+        runs = [r for r in earlier if (r["command"], r["rows"]) not in done] + runs
+        runs.sort(key=lambda r: (r["command"], r["rows"]))
+        sizes = {c: sorted({r["rows"] for r in runs if r["command"] == c}) for c in sizes}
     report = {
         "machine": machine_description(),
         "load_before": load_before,

@@ -164,8 +164,9 @@ def predict(
         handle.close()
 
 
-#: Goals predicted and executed at a time from a goals file.
-PREDICT_CHUNK = 4096
+#: Goals predicted and executed at a time from a goals file (each executable reach holds
+#: its resampled trajectory, some 50 kB: a chunk stays near 50 MB).
+PREDICT_CHUNK = 1024
 
 
 def _single_goal(
