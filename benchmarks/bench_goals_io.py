@@ -12,8 +12,9 @@ reads its peak resident memory from ``os.wait4`` (the child's own ``ru_maxrss``)
 and its wall time. ``evaluate`` runs ``--no-scratch --no-plots`` (one-shot: the
 solve from scratch is PI^BB per goal, which the file size does not change).
 ``predict`` makes every reach executable and writes it out per goal (one
-trajectory each, about 2 ms per goal on one core), so it is measured on smaller
-files; its peak memory is the point (flat in the rows: the file is streamed).
+trajectory each, about 4 ms of CPU per goal), so it is measured on smaller files
+(5 million rows would take hours); its peak memory is the point (flat in the rows:
+the file is streamed 1,024 goals at a time).
 Targets (issue 12): peak <= 1 GB at 5 million rows, time linear in the rows.
 Writes ``benchmarks/results/goals_io.json`` and ``goals_io.md``.
 """
@@ -108,6 +109,17 @@ def markdown(report: dict) -> str:
         lines.append(
             f"- {command}: CPU time per row at the largest file / at the smallest = "
             f"{ratio:.2f} (1 is linear; the start-up of about 2 s CPU weighs on small files)."
+        )
+    largest = max(
+        (r for r in report["runs"] if r["command"] == "predict"),
+        default=None,
+        key=lambda r: r["rows"],
+    )
+    if largest is not None and largest["rows"] < 5_000_000:
+        hours = 5e6 * largest["cpu_s"] / largest["rows"] / 3600
+        lines.append(
+            f"- predict was not run at 5 million rows: at its CPU time per row that would "
+            f"take about {hours:.1f} h; its peak memory is flat from 4,000 rows on."
         )
     return "\n".join(lines) + "\n"
 
