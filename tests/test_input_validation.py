@@ -187,6 +187,7 @@ def test_nan_weights_are_refused_at_load(model_copy):
         (lambda d: d["config"].update(k="many"), "does not describe a nearest model"),
         (lambda d: d.update(arm="urdf:../../../etc/passwd:base:tip"), "outside the model folder"),
         (lambda d: d.update(arm="urdf:/etc/passwd:base:tip"), "outside the model folder"),
+        (lambda d: d["config"].update(n_examples=7), "config says 7 examples"),
     ],
 )
 def test_model_json_is_checked_against_the_npz(model_copy, edit, message):
@@ -291,3 +292,27 @@ def test_a_runtime_warning_is_one_line_without_source(model_dir, monkeypatch):
     code, _, err = _run("predict", model_dir, "--goal", 0.4, 0.3, "--json")
     assert code == 0
     assert err.strip().splitlines() == ["rtla: warning: overflow encountered in multiply"]
+
+
+def test_no_more_local_workers_than_chunks(tmp_path):
+    code, stdout, err = _run(
+        "babble",
+        "--arm",
+        ARM,
+        "--goals",
+        20,
+        "--chunk-size",
+        10,
+        "--backend",
+        "local",
+        "--workers",
+        48,
+        "--model",
+        "nearest",
+        "--out",
+        tmp_path / "m",
+        "--no-plots",
+        "--json",
+    )
+    assert code == 0, err
+    assert json.loads(stdout)["workers"] == 2  # two chunks

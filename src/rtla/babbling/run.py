@@ -32,7 +32,7 @@ from rtla.babbling.simulator import DEFAULT_SIMULATOR
 from rtla.babbling.solver import warm_solver
 from rtla.babbling.strategies import make_strategy
 from rtla.errors import ConfigurationError
-from rtla.parallel import make_backend
+from rtla.parallel import default_workers, make_backend
 from rtla.store import STORE_NAME, BabbleStore, SolvedTasks
 
 if TYPE_CHECKING:
@@ -177,6 +177,8 @@ def run_babble(
     strategy = make_strategy(config, arm)
     with open_store(config, out / STORE_NAME, resume) as store:
         resumed_tasks = store.n_tasks()
+        if address is None:  # no more local workers than chunks (--workers 48, 2 chunks)
+            workers = min(default_workers() if workers is None else workers, config.n_chunks)
         with make_backend(backend, workers, address, warm_up=warm_solver) as executor:
             babble_chunks(config, strategy, store, executor, progress)
             worker_count = executor.workers

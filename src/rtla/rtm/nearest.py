@@ -186,6 +186,12 @@ class NearestNeighbourRTM(ReachTaskModel):
         missing = sorted({"points", "starts", "thetas"} - set(arrays))
         if missing:
             raise ConfigurationError(f"{cls.kind} model file lacks array(s) {missing}")
+        count = config.get("n_examples")
+        if count is not None and count != len(arrays["points"]):
+            raise ConfigurationError(
+                f"{cls.kind} model: config says {count!r} examples, the arrays hold "
+                f"{len(arrays['points'])}"
+            )
         return model.fit(arrays["points"], arrays["starts"], arrays["thetas"])
 
     @classmethod
