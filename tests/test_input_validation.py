@@ -264,12 +264,17 @@ def test_out_that_is_empty_is_refused(model_dir, tmp_path, monkeypatch):
         (["reach", "--arm", ARM, "--goal", 0.4, 0.3, "--rollouts", 10**12], "--rollouts"),
         (["reach", "--arm", ARM, "--goal", 0.4, 0.3, "--basis", 10**12], "--basis"),
         (["evaluate", "MODEL", "--n", 10**12], "--n"),
+        (["reach", "--arm", ARM, "--goal", 0.4, 0.3, "--control-rate", 1e20], "--control-rate"),
+        (
+            ["reach", "--arm", ARM, "--goal", 0.4, 0.3, "--duration", 100, "--control-rate", 1e6],
+            "samples: too many",
+        ),
     ],
 )
 def test_sizes_that_cannot_be_allocated_are_refused_first(model_dir, args, flag):
     args = [model_dir if a == "MODEL" else a for a in args]
-    line = _refused(*args)
-    assert flag in line and "of memory" in line
+    line = _refused(*args)  # one line: refused before the progress bar
+    assert flag in line
 
 
 def test_help_shows_no_bool_metavar():

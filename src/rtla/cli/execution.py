@@ -88,9 +88,15 @@ def control_rate(rate: float | None) -> float:
     """The rate limits are judged at."""
     if rate is None:
         return DEFAULT_CONTROL_RATE_HZ
-    if not rate > 0 or rate == float("inf"):
-        raise ConfigurationError(f"--control-rate must be a number of Hz > 0, got {rate}")
+    if not 0 < rate <= MAX_CONTROL_RATE_HZ:
+        raise ConfigurationError(
+            f"--control-rate must be a number of Hz in (0, {MAX_CONTROL_RATE_HZ:g}], got {rate}"
+        )
     return float(rate)
+
+
+#: Highest ``--control-rate`` (Hz): far above any robot controller's (1-10 kHz).
+MAX_CONTROL_RATE_HZ = 1e6
 
 
 def rate_label(rate: float) -> str:

@@ -51,6 +51,7 @@ from rtla.cli.settings_options import (
 )
 from rtla.errors import ConfigurationError
 from rtla.execute.plan import executable_reach
+from rtla.execute.trajectory import check_sample_count
 from rtla.pibb import PIBBSettings
 from rtla.report import execution_report, history_table, reach_report
 from rtla.solve import SolveResult, check_solve_sizes, solve
@@ -142,6 +143,8 @@ def reach(
         stop_on_success=stop_on_success,
     )
     check_solve_sizes(pibb, 1, task.theta_shape, task.basis.n_steps, arm_model.dim)
+    if not auto_duration:  # the executed trajectory's samples, before the work
+        check_sample_count(settings.duration, rate)
     with progress_bar("PI^BB updates", updates + 1, enabled=True) as advance:
         result = solve(task, seed=seed, settings=pibb, progress=lambda update, running: advance())
     executable = executable_reach(

@@ -77,8 +77,8 @@ def plan_spline(t: np.ndarray, q: np.ndarray, qd_start: np.ndarray, qd_end: np.n
     return CubicSpline(t, q, axis=0, bc_type=((1, qd_start), (1, qd_end)))
 
 
-def control_times(duration: float, rate_hz: float) -> np.ndarray:
-    """``0, 1/rate, 2/rate, ...`` up to ``duration``, with ``duration`` itself last."""
+def check_sample_count(duration: float, rate_hz: float) -> int:
+    """The samples of a ``duration`` s trajectory at ``rate_hz``; refuses more than 50 M."""
     if not rate_hz > 0 or not np.isfinite(rate_hz):
         raise ConfigurationError(f"control rate must be a number of Hz > 0, got {rate_hz!r}")
     count = int(np.floor(duration * rate_hz + 1e-9))
@@ -86,6 +86,12 @@ def control_times(duration: float, rate_hz: float) -> np.ndarray:
         raise ConfigurationError(
             f"a {duration:.3g} s trajectory at {rate_hz:g} Hz has {count} samples: too many"
         )
+    return count
+
+
+def control_times(duration: float, rate_hz: float) -> np.ndarray:
+    """``0, 1/rate, 2/rate, ...`` up to ``duration``, with ``duration`` itself last."""
+    count = check_sample_count(duration, rate_hz)
     times = np.arange(count + 1) / rate_hz
     if duration - times[-1] > 1e-9 / rate_hz:
         times = np.append(times, duration)
@@ -157,4 +163,11 @@ def spline_peaks(t: np.ndarray, q: np.ndarray, qd: np.ndarray) -> dict[str, np.n
     return {"velocity": velocity, "acceleration": acceleration, "jerk": jerk}
 
 
-__all__ = ["JointTrajectory", "control_times", "plan_spline", "resample_plan", "spline_peaks"]
+__all__ = [
+    "JointTrajectory",
+    "check_sample_count",
+    "control_times",
+    "plan_spline",
+    "resample_plan",
+    "spline_peaks",
+]
