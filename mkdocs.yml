@@ -77,6 +77,8 @@ nav:
       - Faults: benchmarks/faults.md
       - The viewer: benchmarks/view.md
       - Peers (issue 11): benchmarks/peers.md
+      - Goals files: benchmarks/goals_io.md
+      - Hostile input: benchmarks/hostile.md
   - API reference:
       - rtla: reference/rtla.md
       - rtla.arms: reference/rtla.arms.md

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from rtla._validate import check_memory
 from rtla.errors import ConfigurationError
 from rtla.pibb import PIBB, PIBBSettings
 from rtla.restarts import best_candidates, restart_means
@@ -65,6 +66,21 @@ class SolveResult:
     convergence_radius: float
     history: dict[str, np.ndarray] = field(repr=False)
     wall_time_s: float = 0.0
+
+
+def check_solve_sizes(
+    settings: PIBBSettings, n_tasks: int, theta_shape: tuple[int, int], steps: int, dim: int
+) -> None:
+    """Refuse ``updates`` / ``rollouts`` whose arrays for ``n_tasks`` tasks of
+    ``theta_shape`` over ``steps`` time steps cannot be allocated (before allocating)."""
+    n_basis, n_joints = theta_shape
+    history = (settings.updates + 1) * n_tasks * (3 + n_joints) * 8
+    check_memory(history, f"updates={settings.updates} (--updates) for {n_tasks} task(s)")
+    per_rollout = (3 * n_basis * n_joints + 4 * (steps + 1) * (n_joints + dim)) * 8
+    check_memory(
+        settings.rollouts * n_tasks * per_rollout,
+        f"rollouts={settings.rollouts} (--rollouts) for {n_tasks} task(s)",
+    )
 
 
 def solve(
@@ -133,6 +149,7 @@ def solve(
     else:
         initial_theta = np.asarray(initial_theta, dtype=float)
         initial_theta = np.broadcast_to(initial_theta, (n_tasks, *task.theta_shape)).copy()
+    check_solve_sizes(settings, n_tasks, task.theta_shape, task.basis.n_steps, task.arm.dim)
     optimiser = PIBB(initial_theta, settings=settings, seed=seed, covariance=initial_covariance)
 
     records = settings.updates + 1

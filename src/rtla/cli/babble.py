@@ -21,9 +21,11 @@ from rtla.cli.common import (
     print_json,
     progress_bar,
 )
+from rtla.cli.sizes import check_store_size
 from rtla.errors import ConfigurationError
 from rtla.parallel import BACKENDS
 from rtla.pibb import PIBBSettings
+from rtla.solve import check_solve_sizes
 from rtla.store import STORE_NAME, StoreLock, store_started
 from rtla.task import ReachSettings
 
@@ -127,6 +129,12 @@ def babble(
         raise ConfigurationError(f"--backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
     if goals < 1:
         raise ConfigurationError(f"--goals must be >= 1, got {goals}")
+    check_store_size(  # one row of numbers per task and per hindsight roll-out
+        "--goals",
+        goals,
+        8 * (1 + max(hindsight, 0)) * (n_basis * arm_model.n_joints + 3 * arm_model.n_joints + 8),
+        out,
+    )
     if model not in models:
         raise ConfigurationError(f"--model must be one of {', '.join(models)}; got {model!r}")
     if train_steps is not None and train_steps < 1:
@@ -148,6 +156,14 @@ def babble(
             "plateau_updates": plateau,
             "stop_on_success": stop_on_success,
         },
+    )
+    reach_settings = config.reach()
+    check_solve_sizes(
+        config.pibb(),
+        config.chunk_size,
+        (reach_settings.n_basis, arm_model.n_joints),
+        reach_settings.basis().n_steps,
+        arm_model.dim,
     )
     if (out / STORE_NAME).exists():
         StoreLock(out / STORE_NAME).acquire().release()  # refused if a run is using it
