@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from rtla.arms.description import ChainDescription
 from rtla.errors import ConfigurationError
 
 #: The kinds of joint limit, in the order reports list them.
@@ -324,6 +325,14 @@ class Arm(ABC):
     def forward_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """End-effector position ``(..., p)`` and its Jacobian ``dp/dq`` ``(..., p, N)``
         (used to train reach task models on the task cost, never to move the arm)."""
+
+    def chain_description(self) -> ChainDescription | None:
+        """The forward kinematics as a chain of z-axis joints and fixed transforms
+        (:class:`rtla.arms.description.ChainDescription`), for code that writes the
+        kinematics in another library (the torch trainer of the amortised model);
+        ``None`` for an arm that is not such a chain (such code then uses
+        :meth:`forward_and_jacobian`)."""
+        return None
 
 
 def check_joint_vector(q: np.ndarray, n_joints: int, what: str) -> np.ndarray:

@@ -21,6 +21,7 @@ import numpy as np
 
 from rtla._validate import finite_array
 from rtla.arms.base import Arm, JointLimits, check_joint_vector
+from rtla.arms.description import ChainDescription
 from rtla.arms.urdf import ChainJoint
 from rtla.errors import ConfigurationError
 
@@ -271,6 +272,11 @@ class SerialChain(Arm):
         columns[:, self.prismatic] = axes[:, self.prismatic]
         jacobian = columns.transpose(0, 2, 1)  # (S, 3, N)
         return position.reshape(*lead, 3), jacobian.reshape(*lead, 3, self.n_joints)
+
+    def chain_description(self) -> ChainDescription:
+        """The chain with every joint axis turned onto z (the transforms :meth:`forward`
+        itself runs through)."""
+        return ChainDescription(self._steps, self.prismatic, dim=3)
 
     def link_frames(self, q: np.ndarray) -> np.ndarray:
         """Poses in W of the N moving links and of the tip, ``(..., N) -> (..., N + 1, 4, 4)``.

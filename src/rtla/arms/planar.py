@@ -13,6 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from rtla.arms.base import Arm, JointLimits, check_joint_vector
+from rtla.arms.description import ChainDescription, planar_description
 from rtla.errors import ConfigurationError
 
 
@@ -165,6 +166,10 @@ class PlanarArm(Arm):
         np.negative(tail_y, out=jacobian[..., 0, :])
         jacobian[..., 1, :] = tail_x
         return np.stack([x, y], axis=-1), jacobian
+
+    def chain_description(self) -> ChainDescription:
+        """Revolute joints about z, link n along x of joint n's frame."""
+        return planar_description(self.link_lengths)
 
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
         """Base, joint and end-effector positions, shape ``(..., N+1, 2)``."""

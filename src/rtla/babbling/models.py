@@ -139,11 +139,13 @@ def fit_model(
     train_steps: int | None = None,
     progress: TrainProgress | None = None,
     rollout: Any = None,
+    train_options: Mapping[str, Any] | None = None,
 ) -> ReachTaskModel:
     """The reach task model ``kind`` (:func:`model_kinds`) for a babbling run.
 
     A model fitted to examples reads ``examples``; a model that trains itself never
-    does: it gets the run's start mode and range (and ``train_steps``) and its seed.
+    does: it gets the run's start mode and range (and ``train_steps`` and any further
+    ``train_options``, e.g. ``{"trainer": "torch"}``) and its seed.
     In a dynamic babble (``rollout``: the simulator) a model that trains itself on the
     kinematic closed form is then wrapped in a :class:`rtla.rtm.ServoCorrectedRTM`
     whose correction of the servo lag is learnt from roll-outs of that simulator.
@@ -152,6 +154,11 @@ def fit_model(
 
     cls = cast(Any, model_class(kind))  # fit's signature differs by kind
     if learns_from_examples(kind):
+        if train_options:
+            raise ConfigurationError(
+                f"training options {', '.join(sorted(train_options))} apply to a model that "
+                f"trains itself (amortised), not to {kind}"
+            )
         examples = BabbledExamples.coerce(examples)
         if len(examples) == 0:
             raise ConfigurationError("no babbled examples to fit a model to")
@@ -163,6 +170,7 @@ def fit_model(
     }
     if train_steps is not None:
         training["steps"] = train_steps
+    training.update(train_options or {})
     model = cls(arm, settings, **training).fit(seed=config.seed, progress=progress)
     if rollout is None:
         return model

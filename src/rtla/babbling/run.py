@@ -9,6 +9,7 @@ and :func:`save_run_model` (the model files with the run's summary).
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -144,6 +145,7 @@ def run_babble(
     model_kind: str = DEFAULT_MODEL,
     train_steps: int | None = None,
     train_progress: TrainProgress | None = None,
+    train_options: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run (or resume) a babbling run into ``out`` and write the reach task model.
 
@@ -164,6 +166,9 @@ def run_babble(
         Gradient steps of a model that trains itself (its default when None).
     train_progress
         Called during such training with (step, steps, record).
+    train_options
+        Further settings of a model that trains itself (``{"trainer": "torch"}``:
+        :class:`rtla.rtm.amortised.AmortisedSettings`).
     """
     kinds = model_kinds()
     if model_kind not in kinds:
@@ -193,6 +198,7 @@ def run_babble(
         train_steps=train_steps,
         progress=train_progress,
         rollout=rollout,
+        train_options=train_options,
     )
     summary = babble_summary(config, tasks, examples, model.kind, resumed_tasks)
     summary.update(babbled_validation(model, tasks, rollout))

@@ -19,9 +19,11 @@ from rtla.cli.common import (
     print_json,
     progress_bar,
 )
+from rtla.cli.settings_options import settings_option
 from rtla.errors import ConfigurationError
 from rtla.parallel import BACKENDS
 from rtla.pibb import PIBBSettings
+from rtla.rtm.amortised.settings import TRAINERS, AmortisedSettings
 from rtla.store import STORE_NAME
 from rtla.task import ReachSettings
 
@@ -101,6 +103,14 @@ def babble(
             "AmortisedSettings.steps, about 45 s)."
         ),
     ] = None,
+    trainer: Annotated[
+        str,
+        settings_option(
+            AmortisedSettings,
+            "trainer",
+            help=f"Of the amortised model: {' | '.join(TRAINERS)}.",
+        ),
+    ] = AmortisedSettings.trainer,
     as_json: JsonFlag = False,
 ) -> None:
     """Babble GOALS reach tasks over ARM's reachable space, store them, write an RTM.
@@ -129,6 +139,15 @@ def babble(
         raise ConfigurationError(f"--model must be one of {', '.join(models)}; got {model!r}")
     if train_steps is not None and train_steps < 1:
         raise ConfigurationError(f"--train-steps must be >= 1, got {train_steps}")
+    if trainer not in TRAINERS:
+        raise ConfigurationError(f"--trainer must be one of {', '.join(TRAINERS)}; got {trainer!r}")
+    train_options = {} if trainer == AmortisedSettings.trainer else {"trainer": trainer}
+    if train_options:
+        if model != "amortised":
+            raise ConfigurationError(f"--trainer applies to the amortised model, not {model}")
+        from rtla.rtm.amortised.training import require_trainer
+
+        require_trainer(trainer)  # before any babbling: torch installed?
     config = BabbleConfig(
         arm=arm_model.spec,
         goals=goals,
@@ -177,6 +196,7 @@ def babble(
             model_kind=model,
             train_steps=train_steps,
             train_progress=train_progress,
+            train_options=train_options,
         )
     if not no_plots and summary["learning_curve"]:
         from rtla.plots.babble import learning_curve_figure, save_figure

@@ -43,6 +43,10 @@ class ClosedForm:
     limits, limit_weight
         ``(N, 2)`` position limits when the cost has a joint-limit term (finite limits
         and ``limit_weight > 0``), else None; its weight k_L.
+    rollout, kinetic_bounds, rest_weight
+        The closed-form roll-out, the task's ``{kind: (N,) bound}`` velocity /
+        acceleration / jerk limits and its k_R (charged by the task; the torch trainer
+        trains on them, the hand-derived numpy cost here does not).
     """
 
     def __init__(self, arm: Arm, reach: ReachSettings) -> None:
@@ -56,6 +60,9 @@ class ClosedForm:
         )
         self.limits = task.limits
         self.limit_weight = reach.limit_weight
+        self.rollout = rollout
+        self.kinetic_bounds = task.kinetic_bounds
+        self.rest_weight = reach.rest_weight
         h = rollout.final_vector
         gram = rollout.gram
         self.profile = rollout.minimum_effort_profile  # v: theta column per unit move

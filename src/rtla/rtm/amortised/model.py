@@ -108,7 +108,9 @@ class AmortisedRTM(ReachTaskModel):
         )
         return self.training.heads * per_head
 
-    def _features(self, goals: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    def features(self, goals: np.ndarray, starts: np.ndarray) -> np.ndarray:
+        """The network's input for goals ``(G, p)`` and starts ``(G, N)``: scaled goal,
+        radius and direction (and, with varying starts, sin, cos and scaled start), float32."""
         scaled = goals / self.arm.reach
         radius = np.sqrt(np.sum(scaled * scaled, axis=-1, keepdims=True))
         direction = scaled / np.maximum(radius, 1e-9)
@@ -124,17 +126,25 @@ class AmortisedRTM(ReachTaskModel):
         ``(G, N)``: postures ``(G, H, N)`` or thetas ``(G, H, B, N)`` (float32), and the
         network's caches for backpropagation when ``keep`` (else an empty list)."""
         assert self.net is not None
-        features = self._features(goals, starts)
+        features = self.features(goals, starts)
         if keep:
             out, cache = self.net.forward(features, keep=True)
         else:
             out, cache = self.net.infer(features), []
-        g = goals.shape[0]
-        n, b = self.arm.n_joints, self.closed_form.b
+        heads = out.reshape(goals.shape[0], *self.head_shape)
         if self.training.output == "posture":
-            return out.reshape(g, self.training.heads, n), cache
+            return heads, cache
         # theta units: ``scale * out`` moves a joint by about ``out`` rad
-        return self.theta_scale * out.reshape(g, self.training.heads, b, n), cache
+        return self.theta_scale * heads, cache
+
+    @property
+    def head_shape(self) -> tuple[int, ...]:
+        """Shape of one goal's raw network output: ``(H, N)`` postures or ``(H, B, N)``
+        thetas (before :attr:`theta_scale`)."""
+        n = self.arm.n_joints
+        if self.training.output == "posture":
+            return (self.training.heads, n)
+        return (self.training.heads, self.closed_form.b, n)
 
     @property
     def theta_scale(self) -> np.float32:

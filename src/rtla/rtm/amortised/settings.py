@@ -13,6 +13,9 @@ from rtla.errors import ConfigurationError
 START_MODES = ("fixed", "varying")
 #: What the network predicts: final postures (theta in closed form) or theta itself.
 OUTPUTS = ("posture", "theta")
+#: Who differentiates the training cost: the hand-derived numpy gradients, or PyTorch's
+#: autograd (the ``autodiff`` extra; inference stays numpy either way).
+TRAINERS = ("numpy", "torch")
 
 
 @dataclass(frozen=True)
@@ -56,6 +59,11 @@ class AmortisedSettings:
     validation_goals, eval_every
         Size of the held-out set scored during training, and how often (the
         learning curve in :attr:`AmortisedRTM.history`).
+    trainer
+        Who computes the training gradients: ``"numpy"`` (hand-derived, no extra
+        dependency) or ``"torch"`` (PyTorch autograd through the same cost, plus the
+        velocity/acceleration/jerk-limit and rest terms the task charges; needs the
+        ``autodiff`` extra). Same network, file format and numpy inference either way.
     """
 
     hidden: int = 128
@@ -78,6 +86,7 @@ class AmortisedSettings:
     fixed_start: tuple[float, ...] | None = None
     validation_goals: int = 1000
     eval_every: int = 250
+    trainer: str = "numpy"
 
     def __post_init__(self) -> None:
         integer(self.hidden, "hidden", minimum=1)
@@ -95,6 +104,7 @@ class AmortisedSettings:
         positive(self.keep_alive, "keep_alive", allow_zero=True)
         integer(self.validation_goals, "validation_goals", minimum=0)
         integer(self.eval_every, "eval_every", minimum=1)
+        choice(self.trainer, "trainer", TRAINERS)
         for name in ("warmup_fraction", "final_lr_fraction", "anneal_fraction", "soft_fraction"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
@@ -121,4 +131,4 @@ class AmortisedSettings:
         return data
 
 
-__all__ = ["OUTPUTS", "START_MODES", "AmortisedSettings"]
+__all__ = ["OUTPUTS", "START_MODES", "TRAINERS", "AmortisedSettings"]

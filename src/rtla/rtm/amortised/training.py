@@ -12,14 +12,17 @@ one-cycle schedule (:func:`rtla.rtm.amortised.network.one_cycle_learning_rate`).
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import math
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol, cast
 
 import numpy as np
 
 from rtla.arms.base import Arm
+from rtla.errors import ConfigurationError
 from rtla.rtm.amortised.costs import posture_cost, theta_cost
 from rtla.rtm.amortised.network import MLP, Adam, one_cycle_learning_rate
 from rtla.rtm.amortised.settings import AmortisedSettings
@@ -191,19 +194,76 @@ def training_gradient(
     return net.backward(grad.reshape(batch, -1).astype(dtype, copy=False), cache)
 
 
-def _gradient_step(
-    model: AmortisedRTM,
-    optimiser: Adam,
-    goals: np.ndarray,
-    starts: np.ndarray,
-    weight: float,
-    tau: float,
-    learning_rate: float,
-) -> None:
-    """One Adam step on the head-weighted closed-form cost of one batch of tasks."""
-    assert model.net is not None
-    grads = training_gradient(model, goals, starts, weight, tau)
-    optimiser.step(model.net.weights, grads, learning_rate)
+class Stepper(Protocol):
+    """One trainer's gradient steps on ``model.net`` (whose weights it updates in place)."""
+
+    def step(
+        self,
+        goals: np.ndarray,
+        starts: np.ndarray,
+        weight: float,
+        tau: float,
+        learning_rate: float,
+    ) -> None:
+        """One optimiser step on the head-weighted cost of one batch of tasks."""
+
+    def finish(self) -> None:
+        """Leave the final weights in ``model.net`` (float32 numpy arrays)."""
+
+
+class NumpyStepper:
+    """The hand-derived trainer: :func:`training_gradient` and the numpy :class:`Adam`."""
+
+    def __init__(self, model: AmortisedRTM) -> None:
+        assert model.net is not None
+        self.model = model
+        self.optimiser = Adam(model.net.weights)
+
+    def step(
+        self,
+        goals: np.ndarray,
+        starts: np.ndarray,
+        weight: float,
+        tau: float,
+        learning_rate: float,
+    ) -> None:
+        """One Adam step on the head-weighted closed-form cost of one batch of tasks."""
+        assert self.model.net is not None
+        grads = training_gradient(self.model, goals, starts, weight, tau)
+        self.optimiser.step(self.model.net.weights, grads, learning_rate)
+
+    def finish(self) -> None:
+        """Nothing to do: the weights are updated in place."""
+
+
+#: Every trainer (:attr:`AmortisedSettings.trainer`): the module and class of its
+#: stepper (imported only when chosen) and the package it needs with the extra that
+#: installs it (None: the core's own numpy).
+TRAINERS: dict[str, tuple[str, str, tuple[str, str] | None]] = {
+    "numpy": (__name__, "NumpyStepper", None),
+    "torch": ("rtla.rtm.amortised.autodiff.trainer", "TorchStepper", ("torch", "autodiff")),
+}
+
+
+def require_trainer(name: str) -> None:
+    """Raise :class:`rtla.errors.ConfigurationError` (one line naming the extra) when
+    the package trainer ``name`` needs is not installed; imports nothing."""
+    if name not in TRAINERS:
+        raise ConfigurationError(f"trainer must be one of {', '.join(TRAINERS)}; got {name!r}")
+    needs = TRAINERS[name][2]
+    if needs is not None and importlib.util.find_spec(needs[0]) is None:
+        raise ConfigurationError(
+            f"the {name} trainer needs {needs[0]}, which is not installed: "
+            f"pip install 'rtla[{needs[1]}]' (or use trainer numpy)"
+        )
+
+
+def make_stepper(model: AmortisedRTM) -> Stepper:
+    """The stepper of ``model.training.trainer`` for ``model`` (its network initialised)."""
+    name = model.training.trainer
+    require_trainer(name)
+    module, cls, _ = TRAINERS[name]
+    return cast(Stepper, getattr(importlib.import_module(module), cls)(model))
 
 
 def train(
@@ -229,7 +289,7 @@ def train(
     started = time.perf_counter()
     sizes = [model.n_inputs, *[settings.hidden] * settings.layers, model.n_outputs]
     model.net = MLP.initialise(sizes, rng, output_scale=0.5)
-    optimiser = Adam(model.net.weights)
+    stepper = make_stepper(model)
     validation_rng = np.random.default_rng(rng.integers(2**63))
     sampler = TaskSampler(model.arm, rng)
     count = settings.validation_goals
@@ -243,9 +303,7 @@ def train(
         weight = schedules.reach_weight(fraction)
         goals = sampler.goals(settings.batch, rng)
         starts = _starts(model, sampler, settings.batch, rng)
-        _gradient_step(
-            model,
-            optimiser,
+        stepper.step(
             goals,
             starts,
             weight,
@@ -254,10 +312,22 @@ def train(
         )
         if (step + 1) % settings.eval_every == 0 or step == 0:
             validation.record(step + 1, weight)
+    stepper.finish()
     if count and validation.history["step"][-1] != settings.steps:
         validation.record(settings.steps, weight)
     model.history = validation.history
     model.training_time_s = time.perf_counter() - started
 
 
-__all__ = ["GOAL_POOL", "TaskSampler", "TrainProgress", "train"]
+__all__ = [
+    "GOAL_POOL",
+    "TRAINERS",
+    "NumpyStepper",
+    "Stepper",
+    "TaskSampler",
+    "TrainProgress",
+    "make_stepper",
+    "require_trainer",
+    "train",
+    "training_gradient",
+]
