@@ -1,34 +1,33 @@
-"""Autodiff (PyTorch CPU) against the hand-derived gradients of the amortised model.
+"""The amortised model's two trainers: hand-derived numpy gradients against PyTorch autograd.
 
-rtla's default reach task model (:class:`rtla.rtm.amortised.AmortisedRTM`) trains an MLP
-by gradient descent through the closed-form task cost with hand-written backpropagation
-and three hand-derived cost gradients. This benchmark trains the same model with a
-PyTorch trainer that reproduces the numpy trainer's algorithm step for step (same
-features, architecture, initialisation drawn from the same generator, Adam, one-cycle
-learning rate, k_T annealing, soft-then-hard min over heads, keep-alive term, steps,
-batch, and the very same goal batches), but lets autograd differentiate the cost, written
-once through the closed form from rtla's public pieces (``ClosedFormRollout``'s final vector
-``h``, Gram matrix and minimum-effort profile ``v``, planar forward kinematics from the link
-lengths): on the predicted posture (``closed_form="posture"``, as the numpy trainer) or by
-building theta ``theta_n = (q_n - q0_n) v`` and rolling it out (``"theta"``:
-``q(T) = q0 + theta^T h``, acceleration ``theta_n^T Gram theta_n``).
-The trained weights are exported in the numpy model's format (``w0, b0, ...`` + the
-JSON settings) and every prediction goes through the numpy inference path.
+:class:`rtla.rtm.amortised.AmortisedRTM` trains with ``trainer="numpy"`` (hand-written
+backpropagation and cost gradients, the default) or ``trainer="torch"``
+(:mod:`rtla.rtm.amortised.autodiff`: the same loop, schedules, initial weights and goal
+batches, the gradient by autograd through the cost written once; inference stays numpy).
+For each case both trainers train the same settings with the same seed:
 
-Compared, for the planar 3-DOF (0.5, 0.3, 0.2) and the ``human`` arm from the fixed
-(stretched) start, default settings (posture output, 8 heads, 6000 steps x 1024 goals):
-one-shot success within R_c and within 0.1 % of reach on 1000 held-out goals, median
-error, mean cost (eq. 3), training wall time and time per step, query time; and the
-gradient check (autograd against the hand-derived gradient on the same weights and
-batch, float32 and float64).
+* ``3dof`` -- planar (0.5, 0.3, 0.2), fixed start;  ``human`` -- fixed start;
+* ``3dof-varying`` -- planar, random starts (``start_mode="varying"``);
+* ``panda``, ``ur5`` -- URDF chains (position limits), fixed start, the defaults
+  bench_spatial trains them with;
+* ``panda-kinetic`` -- Panda with the velocity/acceleration/jerk limits in the cost
+  (``limit_kinds``): torch trains on them, numpy cannot (its cost has no such term);
+  both models are also judged as bench_limits judges its RTM rows (time-scaled by
+  ``--duration auto``, every limit checked at 1 kHz; needs MuJoCo and ruckig).
 
-Run from the repository root::
+Scored on held-out goals (planar: sample_goals; spatial: FK of configurations uniform
+within the limits): one-shot within R_c and 5 mm, median error, mean cost (eq. 3 of the
+task, every term it charges), training wall and CPU time per step (one thread), single-
+and batched-query time (numpy inference for both). Plus the gradient check: autograd
+against the hand-derived gradient on the same weights and batch (float64).
 
-    .venv/bin/python benchmarks/bench_autodiff.py [--quick] [--seeds 0 1]
+Run from the repository root (needs the ``autodiff`` extra; skips without torch)::
 
-(10-15 minutes on one core; needs ``torch``, e.g. ``pip install torch==2.13.0``, a
-CPU build; without it the script says so and exits). Both numpy and torch use one
-thread. Writes ``benchmarks/results/autodiff.json`` and ``autodiff.md``.
+    .venv/bin/python benchmarks/bench_autodiff.py [--steps 2000] [--jobs 2] [--quick]
+
+``--steps`` applies to every case and both trainers (same budget: a fair comparison at
+fewer steps than the 6000 default); ``--jobs`` runs that many trainings at once (each
+single-threaded, in its own process). Writes ``benchmarks/results/autodiff.json``/``.md``.
 """
 
 from __future__ import annotations
@@ -39,11 +38,11 @@ for _variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_variable] = "1"
 
 import argparse  # noqa: E402
-import itertools  # noqa: E402
-import math  # noqa: E402
+import importlib.util  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
+from concurrent.futures import ProcessPoolExecutor  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
@@ -51,342 +50,47 @@ import numpy as np  # noqa: E402
 
 import rtla  # noqa: E402
 from _report import machine_description, write_report  # noqa: E402
-from rtla.cost import joint_weights  # noqa: E402
-from rtla.rollout.kinematic import ClosedFormRollout  # noqa: E402
 from rtla.rtm import load_model, save_model  # noqa: E402
 from rtla.rtm.amortised import AmortisedRTM, AmortisedSettings  # noqa: E402
 from rtla.rtm.amortised.network import MLP  # noqa: E402
-from rtla.rtm.amortised.training import training_gradient  # noqa: E402
+from rtla.rtm.amortised.training import TaskSampler, training_gradient  # noqa: E402
 from rtla.sampling import sample_goals, sample_starts  # noqa: E402
 
-try:
-    import torch
-except ImportError:  # the benchmark (and its test) skip without torch
-    torch = None
-
-ARMS = {"3dof": "planar:0.5,0.3,0.2", "human": "human"}
 TARGET_RATIO = 1.5
-#: How the torch cost goes through the closed form (see TorchAmortisedTrainer.cost).
-CLOSED_FORMS = ("posture", "theta")
+KINETIC = ("position", "velocity", "acceleration", "jerk")
+#: case -> (arm spec, AmortisedSettings fields, ReachSettings fields)
+CASES: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
+    "3dof": ("planar:0.5,0.3,0.2", {}, {}),
+    "human": ("human", {}, {}),
+    "3dof-varying": ("planar:0.5,0.3,0.2", {"start_mode": "varying"}, {}),
+    "panda": ("panda", {}, {}),
+    "ur5": ("ur5", {}, {}),
+    "panda-kinetic": ("panda", {}, {"limit_kinds": KINETIC}),
+}
+TRAINERS = ("numpy", "torch")
 
 
-# ------------------------------------------------------------------ the torch trainer
-def learning_rate(training: AmortisedSettings, frac: float) -> float:
-    """The one-cycle schedule: linear warm-up from 5 % of the peak, cosine decay."""
-    peak = training.learning_rate
-    warm = training.warmup_fraction
-    if warm > 0 and frac < warm:
-        return peak * (0.05 + 0.95 * frac / warm)
-    rest = (frac - warm) / max(1e-12, 1.0 - warm)
-    low = training.final_lr_fraction * peak
-    return low + 0.5 * (peak - low) * (1.0 + math.cos(math.pi * min(1.0, rest)))
+def held_out(case: str, count: int) -> rtla.ReachTask:
+    """The held-out tasks of a case (fixed seed)."""
+    spec, training, reach = CASES[case]
+    arm = rtla.arm_from_spec(spec)
+    rng = np.random.default_rng(2026)
+    if arm.reachable_annulus() is not None:
+        goals = sample_goals(arm, count, rng)
+    else:  # as bench_spatial: FK of configurations uniform within the limits
+        goals = arm.forward(rng.uniform(*arm.sampling_range().T, (count, arm.n_joints)))
+    if training.get("start_mode") == "varying":
+        spread = AmortisedSettings().start_range
+        starts = sample_starts(arm, count, rng, (-spread, spread))
+    else:
+        starts = np.broadcast_to(arm.default_start(), (count, arm.n_joints))
+    settings = rtla.ReachSettings(allow_unreachable=True, **reach)
+    return rtla.ReachTask(arm, goals, np.ascontiguousarray(starts), settings=settings)
 
 
-def reach_weight_at(training: AmortisedSettings, reach: rtla.ReachSettings, frac: float) -> float:
-    """``k_T`` annealed log-linearly to ``reach_weight_boost`` times the task's."""
-    final = reach.reach_weight * training.reach_weight_boost
-    initial = min(training.reach_weight_initial, final)
-    if training.anneal_fraction <= 0:
-        return final
-    ratio = math.log(final / initial) * min(1.0, frac / training.anneal_fraction)
-    return min(initial * math.exp(ratio), final)
-
-
-def temperature_at(training: AmortisedSettings, frac: float) -> float:
-    """The soft-min temperature, decaying linearly to 0 (hard min)."""
-    if training.soft_fraction <= 0:
-        return 0.0
-    return training.soft_temperature * max(0.0, 1.0 - frac / training.soft_fraction)
-
-
-def initial_weights(sizes: list[int], rng: np.random.Generator) -> list[np.ndarray]:
-    """He-normal hidden layers, output layer scaled by 0.5, zero biases (float32)."""
-    weights = []
-    for i, (fan_in, fan_out) in enumerate(itertools.pairwise(sizes)):
-        std = (0.5 if i == len(sizes) - 2 else math.sqrt(2.0)) / math.sqrt(fan_in)
-        weights.append(rng.normal(0.0, std, (fan_in, fan_out)).astype(np.float32))
-        weights.append(np.zeros(fan_out, dtype=np.float32))
-    return weights
-
-
-class TorchAmortisedTrainer:
-    """The amortised model's training loop with the cost differentiated by autograd.
-
-    Parameters
-    ----------
-    arm
-        A planar arm.
-    reach
-        The reach settings (basis, cost weights, R_c) the model is trained for.
-    training
-        The model's :class:`~rtla.rtm.amortised.AmortisedSettings` (posture output).
-    dtype
-        ``torch.float32`` (as the numpy trainer) or ``torch.float64`` (gradient checks).
-    closed_form
-        ``"posture"`` or ``"theta"``: see :meth:`cost`.
-    """
-
-    def __init__(
-        self,
-        arm: Any,
-        reach: rtla.ReachSettings | None = None,
-        training: AmortisedSettings | None = None,
-        dtype: Any = None,
-        closed_form: str = "posture",
-    ) -> None:
-        if torch is None:
-            raise RuntimeError("TorchAmortisedTrainer needs torch")
-        self.dtype = torch.float32 if dtype is None else dtype
-        if closed_form not in CLOSED_FORMS:
-            raise ValueError(f"closed_form must be one of {CLOSED_FORMS}, got {closed_form!r}")
-        self.closed_form = closed_form
-        # the numpy model: its settings, feature sizes, fixed start and inference path
-        self.shell = AmortisedRTM(arm, reach, training or AmortisedSettings())
-        self.arm, self.reach, self.training = arm, self.shell.settings, self.shell.training
-        if not isinstance(arm, rtla.PlanarArm) or self.training.output != "posture":
-            raise ValueError("the torch trainer covers planar arms with posture output")
-        rollout = ClosedFormRollout(self.reach.basis())
-
-        def tensor(values: Any) -> Any:
-            return torch.tensor(np.array(values, dtype=float), dtype=self.dtype)
-
-        self.h = tensor(rollout.final_vector)  # q(T) = q0 + theta^T h
-        self.gram = tensor(rollout.gram)  # acceleration cost theta_n^T Gram theta_n
-        self.profile = tensor(rollout.minimum_effort_profile)  # v
-        self.effort = self.profile @ self.gram @ self.profile  # v^T Gram v
-        self.lengths = tensor(arm.link_lengths)
-        self.joint_weights = tensor(joint_weights(arm.n_joints))
-        self.params: list[Any] = []
-        self.history: dict[str, list[float]] = {}
-        self.phase_s: dict[str, float] = {}
-
-    # -------------------------------------------------------------- pieces
-    def features(self, goals: np.ndarray, starts: np.ndarray) -> Any:
-        """The network input: scaled goal, radius, direction (and start features)."""
-        scaled = goals / self.arm.reach
-        radius = np.sqrt(np.sum(scaled * scaled, axis=-1, keepdims=True))
-        parts = [scaled, 2.0 * radius - 1.0, scaled / np.maximum(radius, 1e-9)]
-        if self.training.start_mode == "varying":
-            spread = self.training.start_range
-            parts += [np.sin(starts), np.cos(starts), starts / spread]
-        features = np.concatenate(parts, axis=-1).astype(np.float32)
-        return torch.from_numpy(features).to(self.dtype)
-
-    def postures(self, features: Any) -> Any:
-        """The heads' final postures ``(G, H, N)`` (SiLU MLP)."""
-        a = features
-        pairs = len(self.params) // 2
-        for i in range(pairs):
-            a = torch.addmm(self.params[2 * i + 1], a, self.params[2 * i])
-            if i < pairs - 1:
-                a = torch.nn.functional.silu(a)
-        return a.reshape(features.shape[0], self.training.heads, self.arm.n_joints)
-
-    def cost(self, postures: Any, starts: Any, goals: Any, reach_weight: float) -> Any:
-        """Eq. 3 of the minimum-effort reach ending in ``postures``, through the closed form.
-
-        ``starts``/``goals`` broadcast as ``(G, 1, N)``/``(G, 1, 2)``; returns ``(G, H)``.
-        ``closed_form="theta"`` builds theta ``(G, H, N, B)`` and rolls it out
-        (``q(T) = q0 + theta^T h``, acceleration ``theta_n^T Gram theta_n``);
-        ``"posture"`` uses the profile's two scalars instead (``h^T v = 1``: the final
-        posture is the prediction; acceleration ``d_n^2 v^T Gram v``).
-        """
-        reach = self.reach
-        if self.closed_form == "theta":
-            thetas = (postures - starts)[..., None] * self.profile  # theta_n = d_n v
-            final = starts + thetas @ self.h
-            acceleration = ((thetas @ self.gram) * thetas).sum(-1) @ self.joint_weights
-        else:
-            move = postures - starts
-            final = postures
-            acceleration = (move * move) @ (self.joint_weights * self.effort)
-        absolute = torch.cumsum(final, dim=-1)
-        x = (torch.cos(absolute) * self.lengths).sum(-1)
-        y = (torch.sin(absolute) * self.lengths).sum(-1)
-        squared = (x - goals[..., 0]) ** 2 + (y - goals[..., 1]) ** 2
-        comfort = final.abs().max(dim=-1).values
-        return (
-            reach_weight * squared
-            + reach.comfort_weight * comfort
-            + reach.acceleration_weight * acceleration
-        )
-
-    def loss(
-        self, goals: np.ndarray, starts: np.ndarray, reach_weight: float, temperature: float
-    ) -> Any:
-        """The training loss of one batch: head-weighted mean cost (weights not
-        differentiated: soft min at ``temperature`` > 0, else hard min, plus keep-alive)."""
-        training = self.training
-        postures = self.postures(self.features(goals, starts))
-        g = torch.from_numpy(np.asarray(goals, dtype=float)).to(self.dtype)[:, None]
-        s = torch.from_numpy(np.array(starts, dtype=float)).to(self.dtype)
-        cost = self.cost(postures, s[:, None], g, reach_weight)
-        with torch.no_grad():
-            if temperature > 1e-6:
-                weights = torch.softmax(-cost / temperature, dim=1)
-            else:
-                weights = torch.nn.functional.one_hot(torch.argmin(cost, dim=1), training.heads).to(
-                    self.dtype
-                )
-            weights = (weights + training.keep_alive / training.heads) / goals.shape[0]
-        return (weights * cost).sum()
-
-    def set_weights(self, arrays: list[np.ndarray]) -> None:
-        """Load ``[w0, b0, w1, b1, ...]`` (numpy layout ``x @ w + b``) as parameters."""
-        self.params = [
-            torch.tensor(np.asarray(a), dtype=self.dtype, requires_grad=True) for a in arrays
-        ]
-
-    def gradient(
-        self, goals: np.ndarray, starts: np.ndarray, reach_weight: float, temperature: float
-    ) -> list[np.ndarray]:
-        """Autograd gradient of :meth:`loss` for every weight array."""
-        for p in self.params:
-            p.grad = None
-        self.loss(goals, starts, reach_weight, temperature).backward()
-        return [p.grad.numpy().copy() for p in self.params]
-
-    def export(self) -> AmortisedRTM:
-        """The numpy model (same file format) with the current weights."""
-        arrays = {}
-        for i in range(len(self.params) // 2):
-            arrays[f"w{i}"] = self.params[2 * i].detach().numpy().astype(np.float32)
-            arrays[f"b{i}"] = self.params[2 * i + 1].detach().numpy().astype(np.float32)
-        config = {"training": self.training.to_dict(), "history": self.history}
-        return AmortisedRTM.from_config(config, arrays, self.arm, self.reach)
-
-    # ------------------------------------------------------------ training
-    def fit(self, seed: int = 0) -> AmortisedRTM:
-        """Train as :meth:`AmortisedRTM.fit` does (same generator use, hence the same
-        initial weights and goal batches); returns the exported numpy model."""
-        training, arm, n = self.training, self.arm, self.arm.n_joints
-        rng = np.random.default_rng(seed)
-        started = time.perf_counter()
-        sizes = [self.shell.n_inputs, *[training.hidden] * training.layers]
-        self.set_weights(initial_weights([*sizes, self.shell.n_outputs], rng))
-        optimiser = torch.optim.Adam(self.params, lr=training.learning_rate, eps=1e-8)
-        varying = training.start_mode == "varying"
-        validation_rng = np.random.default_rng(rng.integers(2**63))
-        val_goals = sample_goals(arm, training.validation_goals, validation_rng)
-        val_starts = (
-            sample_starts(
-                arm,
-                training.validation_goals,
-                validation_rng,
-                (-training.start_range, training.start_range),
-            )
-            if varying
-            else np.broadcast_to(self.shell.fixed_start, (training.validation_goals, n))
-        )
-        keys = ("step", "reach_weight", "success", "median_error_m", "wall_time_s")
-        self.history = history = {key: [] for key in keys}
-        radius = self.reach.convergence_radius(arm)
-        h = np.asarray(ClosedFormRollout(self.reach.basis()).final_vector)
-        phases = dict.fromkeys(("sample", "forward+cost", "backward", "adam", "record"), 0.0)
-
-        def record(step: int, weight: float) -> None:
-            if training.validation_goals == 0:
-                return
-            thetas = self.export().predict(val_goals, np.ascontiguousarray(val_starts))
-            final = val_starts + np.einsum("b,gbn->gn", h, thetas)
-            error = np.linalg.norm(arm.forward(final) - val_goals, axis=-1)
-            entry = [step, weight, np.mean(error < radius), np.median(error)]
-            for key, value in zip(keys, [*entry, time.perf_counter() - started], strict=True):
-                history[key].append(float(value))
-
-        weight = reach_weight_at(training, self.reach, 0.0)
-        for step in range(training.steps):
-            tic = time.perf_counter()
-            frac = step / training.steps
-            weight = reach_weight_at(training, self.reach, frac)
-            goals = sample_goals(arm, training.batch, rng)
-            starts = (
-                sample_starts(
-                    arm, training.batch, rng, (-training.start_range, training.start_range)
-                )
-                if varying
-                else np.broadcast_to(self.shell.fixed_start, (training.batch, n))
-            )
-            tac = time.perf_counter()
-            loss = self.loss(goals, starts, weight, temperature_at(training, frac))
-            toc = time.perf_counter()
-            optimiser.zero_grad(set_to_none=True)
-            loss.backward()
-            tuc = time.perf_counter()
-            for group in optimiser.param_groups:
-                group["lr"] = learning_rate(training, frac)
-            optimiser.step()
-            tec = time.perf_counter()
-            if (step + 1) % training.eval_every == 0 or step == 0:
-                record(step + 1, weight)
-            for key, (a, b) in zip(
-                phases,
-                [(tic, tac), (tac, toc), (toc, tuc), (tuc, tec), (tec, time.perf_counter())],
-                strict=True,
-            ):
-                phases[key] += b - a
-        if training.validation_goals and history["step"][-1] != training.steps:
-            record(training.steps, weight)
-        self.phase_s = phases
-        model = self.export()
-        model.training_time_s = time.perf_counter() - started
-        return model
-
-
-# -------------------------------------------------------------- the numpy gradient
-def numpy_gradient(
-    model: AmortisedRTM,
-    weights: list[np.ndarray],
-    goals: np.ndarray,
-    starts: np.ndarray,
-    reach_weight: float,
-    temperature: float,
-) -> list[np.ndarray]:
-    """The hand-derived gradient of one training step, as :meth:`AmortisedRTM.fit`
-    computes it (:func:`rtla.rtm.amortised.training.training_gradient`), for
-    ``weights`` of any float dtype."""
-    model.net = MLP([np.array(w) for w in weights])
-    return training_gradient(model, goals, starts, reach_weight, temperature)
-
-
-def relative_difference(ours: list[np.ndarray], reference: list[np.ndarray]) -> float:
-    """Max over weight arrays of ``max |a - b| / max |b|`` (per array)."""
-    return max(
-        float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-30))
-        for a, b in zip(ours, reference, strict=True)
-    )
-
-
-def gradient_check(arm: Any, weights: list[np.ndarray], batch: int, frac: float) -> dict:
-    """Autograd against the hand-derived gradient at training fraction ``frac`` (its k_T
-    and soft-min temperature) on one batch, for both closed forms in float32 and float64."""
-    training = AmortisedSettings(validation_goals=0)
-    model = AmortisedRTM(arm, training=training)
-    rng = np.random.default_rng(99)
-    goals = sample_goals(arm, batch, rng)
-    starts = np.broadcast_to(model.fixed_start, (batch, arm.n_joints))
-    weight = reach_weight_at(training, model.settings, frac)
-    tau = temperature_at(training, frac)
-    out: dict[str, Any] = {"reach_weight": weight, "temperature": tau, "batch": batch}
-    for name, np_type, torch_type in [
-        ("float32", np.float32, torch.float32),
-        ("float64", np.float64, torch.float64),
-    ]:
-        cast = [w.astype(np_type) for w in weights]
-        reference = numpy_gradient(model, cast, goals, starts, weight, tau)
-        for closed_form in CLOSED_FORMS:
-            trainer = TorchAmortisedTrainer(
-                arm, training=training, dtype=torch_type, closed_form=closed_form
-            )
-            trainer.set_weights(cast)
-            ours = trainer.gradient(goals, starts, weight, tau)
-            out[f"{closed_form}/{name}"] = relative_difference(ours, reference)
-    return out
-
-
-# ------------------------------------------------------------------ the comparison
-def query_times(model: AmortisedRTM, goals: np.ndarray, starts: np.ndarray) -> tuple[float, float]:
+def query_times(model: AmortisedRTM, task: rtla.ReachTask) -> tuple[float, float]:
     """Median single-goal predict (ms) and goals per second in a batch of 100,000."""
+    goals, starts = task.goal, task.start
     single = []
     for i in range(200):
         j = i % goals.shape[0]
@@ -395,225 +99,278 @@ def query_times(model: AmortisedRTM, goals: np.ndarray, starts: np.ndarray) -> t
         single.append(time.perf_counter() - began)
     reps = max(1, 100_000 // goals.shape[0])
     many_goals, many_starts = np.tile(goals, (reps, 1)), np.tile(starts, (reps, 1))
-    model.predict(many_goals[:1000], many_starts[:1000])
     began = time.perf_counter()
     model.predict(many_goals, many_starts)
     return 1e3 * float(np.median(single)), many_goals.shape[0] / (time.perf_counter() - began)
 
 
-def score(model: AmortisedRTM, task: rtla.ReachTask) -> dict:
-    """One-shot results on the held-out task and query times (numpy inference)."""
+def judged(model: AmortisedRTM, task: rtla.ReachTask, count: int) -> dict:
+    """bench_limits' judgement of the first ``count`` reaches (time-scaled, every limit)."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    import bench_limits
+
+    starts = np.ascontiguousarray(task.start[:count])
+    task = rtla.ReachTask(task.arm, task.goal[:count], starts, settings=task.settings)
+    thetas = model.predict(task.goal, starts)
+    outcome = task.evaluate(thetas)
+    result = bench_limits.judge(
+        task.arm,
+        task.settings,
+        starts,
+        thetas,
+        outcome["final_configuration"],
+        outcome["distance"],
+        task.radius,
+    )
+    keys = ("within_rc", "every_limit_holds", "median_duration_s", "ratio_to_ruckig_rest_median")
+    return {key: result[key] for key in keys}
+
+
+def run(case: str, trainer: str, args: argparse.Namespace) -> dict:
+    """Train one model, score it; runs in a worker process (its own CPU clock)."""
+    import torch
+
+    torch.set_num_threads(1)
+    spec, training, reach = CASES[case]
+    arm = rtla.arm_from_spec(spec)
+    task = held_out(case, args.test_goals)
+    settings = rtla.ReachSettings(**reach)
+    options = {**training, "trainer": trainer}
+    if args.steps is not None:
+        options["steps"] = args.steps
+    wall, cpu = time.perf_counter(), time.process_time()
+    model = AmortisedRTM(arm, settings, **options).fit(seed=args.seed)
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    steps = model.training.steps
     thetas = model.predict(task.goal, task.start)
     outcome = task.evaluate(thetas)
     error = np.asarray(outcome["distance"])
-    single_ms, per_s = query_times(model, task.goal, task.start)
-    return {
+    single_ms, per_s = query_times(model, task)
+    row = {
+        "case": case,
+        "arm": spec,
+        "trainer": trainer,
+        "steps": steps,
         "one_shot_success": float(np.mean(error < task.radius)),
-        "within_0.1pct": float(np.mean(error < 0.001 * task.arm.reach)),
+        "within_5mm": float(np.mean(error < 0.005)),
         "median_error_mm": 1e3 * float(np.median(error)),
         "mean_cost": float(np.mean(outcome["cost"])),
+        "mean_limit_term": float(np.mean(outcome["limits"])),
+        "training_s": wall,
+        "per_step_ms": 1e3 * wall / steps,
+        "cpu_per_step_ms": 1e3 * cpu / steps,
         "query_single_ms": single_ms,
         "query_goals_per_s": per_s,
     }
-
-
-def compare(arm_name: str, args: argparse.Namespace) -> dict:
-    """Train numpy and torch models (alternating) per seed, score them, check gradients."""
-    arm = rtla.arm_from_spec(ARMS[arm_name])
-    rng = np.random.default_rng(2026)  # the held-out goals of bench_rtm (fewer)
-    goals = sample_goals(arm, args.test_goals, rng)
-    task = rtla.ReachTask(arm, goals, np.zeros((args.test_goals, arm.n_joints)))
-    training = AmortisedSettings(**({} if args.steps is None else {"steps": args.steps}))
-    runs = [
-        run for seed in args.seeds for run in [("numpy", seed, "-"), ("torch", seed, "posture")]
-    ]
-    runs.insert(2, ("torch", args.seeds[0], "theta"))  # the general path, first seed only
-    rows = []
-    torch_model = None
-    for trainer, seed, closed_form in runs:
-        phases = None
-        wall, cpu = time.perf_counter(), time.process_time()
-        if trainer == "numpy":
-            model = AmortisedRTM(arm, training=training).fit(seed=seed)
-        else:
-            torch_trainer = TorchAmortisedTrainer(arm, training=training, closed_form=closed_form)
-            model = torch_trainer.fit(seed=seed)
-            phases = {k: v / training.steps * 1e3 for k, v in torch_trainer.phase_s.items()}
-            if closed_form == "posture":
-                torch_model = model
-        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-        row = {
-            "arm": ARMS[arm_name],
-            "trainer": trainer,
-            "closed_form": closed_form,
-            "seed": seed,
-            **score(model, task),
-            "training_s": wall,
-            "per_step_ms": 1e3 * wall / training.steps,
-            "cpu_per_step_ms": 1e3 * cpu / training.steps,
-            "torch_phase_ms_per_step": phases,
-        }
-        rows.append(row)
-        print(
-            f"[{arm_name}] {trainer} {closed_form} seed {seed}: "
-            f"success {row['one_shot_success']:.4f}, <0.1%R {row['within_0.1pct']:.4f}, "
-            f"median {row['median_error_mm']:.3f} mm, cost {row['mean_cost']:.4f}, "
-            f"{wall:.1f} s ({row['cpu_per_step_ms']:.2f} ms CPU/step)",
-            flush=True,
-        )
-    assert torch_model is not None
+    if case == "panda-kinetic" and args.judge:
+        row["limits_judged"] = judged(model, task, args.judge)
     with tempfile.TemporaryDirectory() as tmp:  # the npz + JSON round trip
-        loaded = load_model(save_model(torch_model, Path(tmp) / "m"))
-        round_trip = bool(
-            np.array_equal(loaded.predict(goals[:200]), torch_model.predict(goals[:200]))
+        loaded = load_model(save_model(model, Path(tmp) / "m"))
+        row["npz_round_trip_identical"] = bool(
+            np.array_equal(loaded.predict(task.goal[:200]), model.predict(task.goal[:200]))
         )
-    initial = initial_weights(
-        [torch_model.n_inputs, *[training.hidden] * training.layers, torch_model.n_outputs],
-        np.random.default_rng(0),
+    print(
+        f"[{case}] {trainer}: one-shot {row['one_shot_success']:.4f}, 5 mm "
+        f"{row['within_5mm']:.4f}, median {row['median_error_mm']:.3f} mm, cost "
+        f"{row['mean_cost']:.4f}, {wall:.0f} s ({row['cpu_per_step_ms']:.2f} ms CPU/step)",
+        flush=True,
     )
-    trained = [np.asarray(a) for a in torch_model.arrays().values()]
-    checks = {
-        "initial, soft min (step 0)": gradient_check(arm, initial, training.batch, 0.0),
-        "trained, hard min (final k_T)": gradient_check(arm, trained, training.batch, 0.99),
-    }
-    return {"rows": rows, "gradient_checks": checks, "npz_round_trip_identical": round_trip}
+    return row
+
+
+def gradient_check(case: str) -> float:
+    """Autograd against the hand-derived gradient (float64, perturbed initial weights,
+    k_T = 1e3, soft min tau = 0.1): max over weight arrays of max |diff| / max |numpy|."""
+    from rtla.rtm.amortised.autodiff import TorchStepper
+
+    spec, training, reach = CASES[case]
+    arm = rtla.arm_from_spec(spec)
+    settings = AmortisedSettings(batch=256, validation_goals=0, **training)
+    model = AmortisedRTM(arm, rtla.ReachSettings(**reach), settings)
+    rng = np.random.default_rng(7)
+    sizes = [model.n_inputs, *[settings.hidden] * settings.layers, model.n_outputs]
+    weights = [
+        w.astype(float) + 0.02 * rng.normal(size=w.shape)
+        for w in MLP.initialise(sizes, rng, 0.5).weights
+    ]
+    sampler = TaskSampler(arm, rng)
+    goals = sampler.goals(settings.batch, rng)
+    if settings.start_mode == "varying":
+        starts = sampler.starts(settings.batch, settings.start_range, rng)
+    else:
+        starts = np.broadcast_to(model.fixed_start, (settings.batch, arm.n_joints)).copy()
+    model.net = MLP([w.copy() for w in weights])
+    reference = training_gradient(model, goals, starts, 1e3, 0.1)
+    model.net = MLP([w.copy() for w in weights])
+    ours = TorchStepper(model).gradient(goals, starts, 1e3, 0.1)
+    return max(
+        float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-30))
+        for a, b in zip(ours, reference, strict=True)
+    )
+
+
+def summarise(rows: list[dict]) -> list[dict]:
+    """Per case: torch / numpy time ratios and the differences in results."""
+    out = []
+    for case in dict.fromkeys(r["case"] for r in rows):
+        pair = {r["trainer"]: r for r in rows if r["case"] == case}
+        if set(pair) != set(TRAINERS):
+            continue
+        numpy_row, torch_row = pair["numpy"], pair["torch"]
+        out.append(
+            {
+                "case": case,
+                "cpu_ratio": torch_row["cpu_per_step_ms"] / numpy_row["cpu_per_step_ms"],
+                "wall_ratio": torch_row["per_step_ms"] / numpy_row["per_step_ms"],
+                "one_shot_difference": torch_row["one_shot_success"]
+                - numpy_row["one_shot_success"],
+                "query_ratio": torch_row["query_single_ms"] / numpy_row["query_single_ms"],
+            }
+        )
+    return out
 
 
 def markdown(report: dict) -> str:
-    """The results table, the torch phases, the gradient check and the verdict."""
+    """The results table, the ratios and the gradient check."""
     meta = report["meta"]
     lines = [
-        "# Autodiff (PyTorch) against the hand-derived gradients",
+        "# The amortised model's trainers: numpy (hand-derived) against torch (autograd)",
         "",
-        f"Amortised model, defaults (posture output, 8 heads, {meta['steps']} steps x "
-        f"{meta['batch']} goals), fixed start, {meta['test_goals']} held-out goals; "
-        "torch trains, the numpy inference path predicts from the exported weights. "
-        "Closed form 'posture': the cost on the predicted posture (h^T v = 1, "
-        "acceleration d^2 v^T Gram v); 'theta': theta (B x N) built and rolled out "
-        "(q(T) = q0 + theta^T h, theta_n^T Gram theta_n). One thread each "
-        f"(torch {meta['torch']}, numpy {meta['numpy']}); {meta['machine']}, shared with "
-        "other jobs (wall times indicative; CPU time per step is the steadier measure). "
+        f"Every case and trainer: {meta['steps_note']}, batch 1024, 8 heads, posture output, "
+        f"seed {meta['seed']}; {meta['test_goals']} held-out goals; numpy inference for both. "
+        f"One thread per training (torch {meta['torch']}, numpy {meta['numpy']}); "
+        f"{meta['machine']}, {meta['jobs']} training(s) at once, shared with other jobs "
+        f"(load average {meta['load_before']} before, {meta['load_after']} after: wall "
+        "times indicative, CPU time per step is the steadier measure). "
         f"Run: `{meta['command']}`.",
         "",
-        "| arm | trainer | closed form | seed | one-shot | <0.1%R | median err mm | mean cost "
+        "| case | arm | trainer | one-shot within R_c | within 5 mm | median err mm | mean cost "
         "| train s (wall) | ms/step (wall) | ms/step (CPU) | query ms | goals/s batched |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for arm in report["arms"].values():
-        for r in arm["rows"]:
-            lines.append(
-                f"| {r['arm']} | {r['trainer']} | {r['closed_form']} | {r['seed']} "
-                f"| {r['one_shot_success']:.2%} | {r['within_0.1pct']:.2%} "
-                f"| {r['median_error_mm']:.3f} | {r['mean_cost']:.4f} | {r['training_s']:.1f} "
-                f"| {r['per_step_ms']:.2f} | {r['cpu_per_step_ms']:.2f} "
-                f"| {r['query_single_ms']:.3f} | {r['query_goals_per_s']:,.0f} |"
-            )
-    lines += [
-        "",
-        "Torch wall time per step by phase (ms, mean over the run):",
-        "",
-        "| arm | closed form | seed | sample | forward+cost | backward | adam | record |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for arm in report["arms"].values():
-        for r in arm["rows"]:
-            if r["torch_phase_ms_per_step"]:
-                cells = " | ".join(f"{v:.2f}" for v in r["torch_phase_ms_per_step"].values())
-                lines.append(f"| {r['arm']} | {r['closed_form']} | {r['seed']} | {cells} |")
-    lines += [
-        "",
-        "Gradient check: autograd against the hand-derived gradient on the same weights and "
-        "batch (max over weight arrays of max |difference| / max |numpy gradient|):",
-        "",
-        "| arm | weights | k_T | tau | posture, float32 | posture, float64 "
-        "| theta, float32 | theta, float64 |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for name, arm in report["arms"].items():
-        for label, c in arm["gradient_checks"].items():
-            cells = " | ".join(
-                f"{c[f'{form}/{kind}']:.1e}"
-                for form in CLOSED_FORMS
-                for kind in ("float32", "float64")
-            )
-            lines.append(
-                f"| {ARMS[name]} | {label} | {c['reach_weight']:.3g} "
-                f"| {c['temperature']:.3g} | {cells} |"
-            )
-    lines += ["", "Training time torch / numpy (median over seeds):", ""]
-    lines += ["| arm | closed form | wall ratio | CPU ratio |", "|---|---|---|---|"]
-    for entry in report["summary"]["ratios"]:
+    for r in report["rows"]:
         lines.append(
-            f"| {entry['arm']} | {entry['closed_form']} | {entry['wall']:.2f} "
-            f"| {entry['cpu']:.2f} |"
+            f"| {r['case']} | {r['arm']} | {r['trainer']} | {r['one_shot_success']:.1%} "
+            f"| {r['within_5mm']:.1%} | {r['median_error_mm']:.3f} | {r['mean_cost']:.4f} "
+            f"| {r['training_s']:.0f} | {r['per_step_ms']:.1f} | {r['cpu_per_step_ms']:.1f} "
+            f"| {r['query_single_ms']:.3f} | {r['query_goals_per_s']:,.0f} |"
         )
-    summary = report["summary"]
     lines += [
         "",
-        f"Target torch <= {TARGET_RATIO}x numpy (CPU time, default 'posture' closed form): "
-        f"{'met' if summary['within_target'] else 'not met'}. Torch-trained models saved "
-        f"as npz + JSON and loaded predict identically: {summary['round_trip_identical']}.",
+        "Torch / numpy (CPU time per step, wall time per step, single-goal query time) and "
+        "the difference in one-shot success (torch - numpy):",
+        "",
+        "| case | CPU ratio | wall ratio | query ratio | one-shot difference |",
+        "|---|---|---|---|---|",
+    ]
+    for s in report["summary"]:
+        lines.append(
+            f"| {s['case']} | {s['cpu_ratio']:.2f} | {s['wall_ratio']:.2f} "
+            f"| {s['query_ratio']:.2f} | {100 * s['one_shot_difference']:+.1f} pt |"
+        )
+    judged_rows = [r for r in report["rows"] if "limits_judged" in r]
+    if judged_rows:
+        lines += [
+            "",
+            "panda-kinetic: the cost charges the velocity, acceleration and jerk limits "
+            "(only torch trains on them). Mean limit term of the task at the nominal "
+            "duration, and bench_limits' judgement of the first "
+            f"{meta['judge']} reaches (time-scaled by "
+            "--duration auto, every limit checked at 1 kHz):",
+            "",
+            "| trainer | mean limit term | within R_c | every limit holds | median T s "
+            "| vs ruckig (rest) |",
+            "|---|---|---|---|---|---|",
+        ]
+        for r in judged_rows:
+            j = r["limits_judged"]
+            lines.append(
+                f"| {r['trainer']} | {r['mean_limit_term']:.3g} | {j['within_rc']:.1%} "
+                f"| {j['every_limit_holds']:.1%} | {j['median_duration_s']:.3f} "
+                f"| {j['ratio_to_ruckig_rest_median']:.2f} |"
+            )
+    lines += [
+        "",
+        "Gradient check (float64, perturbed initial weights, k_T = 1e3, tau = 0.1, 256 "
+        "tasks): max over weight arrays of max |autograd - hand-derived| / max |hand-derived|:",
+        "",
+        "| case | relative difference |",
+        "|---|---|",
+    ]
+    lines += [f"| {case} | {value:.1e} |" for case, value in report["gradient_checks"].items()]
+    verdict = report["verdict"]
+    lines += [
+        "",
+        f"Criteria of issue 13.6: training time torch <= {TARGET_RATIO}x numpy (CPU): "
+        f"{'met' if verdict['time'] else 'not met'}; query time unchanged (numpy inference "
+        f"for both; ratios above are noise): {'met' if verdict['query'] else 'not met'}; "
+        "npz + JSON round trip predicts identically: "
+        f"{'yes' if verdict['round_trip'] else 'no'}.",
     ]
     return "\n".join(lines) + "\n"
 
 
-def summarise(arms: dict) -> dict:
-    """Torch / numpy training time per arm and closed form (median over seeds)."""
-    ratios = []
-    for arm in arms.values():
-        rows = arm["rows"]
-        base = [r for r in rows if r["trainer"] == "numpy"]
-        for form in CLOSED_FORMS:
-            ours = [r for r in rows if r["trainer"] == "torch" and r["closed_form"] == form]
-            if not ours:
-                continue
-            entry = {"arm": rows[0]["arm"], "closed_form": form}
-            for key, column in (("wall", "per_step_ms"), ("cpu", "cpu_per_step_ms")):
-                mine = np.median([r[column] for r in ours])
-                entry[key] = float(mine / np.median([r[column] for r in base]))
-            ratios.append(entry)
-    return {
-        "ratios": ratios,
-        "within_target": all(
-            e["cpu"] <= TARGET_RATIO for e in ratios if e["closed_form"] == "posture"
-        ),
-        "round_trip_identical": all(a["npz_round_trip_identical"] for a in arms.values()),
-    }
+def load() -> str:
+    return " ".join(f"{x:.1f}" for x in os.getloadavg())
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--quick", action="store_true", help="small smoke run (not comparable)")
-    parser.add_argument("--arms", nargs="*", default=list(ARMS), choices=list(ARMS))
-    parser.add_argument("--seeds", nargs="*", type=int, default=[0, 1])
+    parser.add_argument("--cases", nargs="*", default=list(CASES), choices=list(CASES))
+    parser.add_argument("--steps", type=int, default=None, help="per training (default 6000)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--jobs", type=int, default=1, help="trainings at once")
+    parser.add_argument("--judge", type=int, default=200, help="panda-kinetic reaches judged")
+    parser.add_argument("--quick", action="store_true", help="smoke run (not comparable)")
     args = parser.parse_args()
-    if torch is None:
-        print("bench_autodiff: torch is not installed (pip install torch==2.13.0); skipped")
+    if importlib.util.find_spec("torch") is None:
+        print("bench_autodiff: torch is not installed (pip install 'rtla[autodiff]'); skipped")
         return
-    torch.set_num_threads(1)
-    torch.set_num_interop_threads(1)
-    args.test_goals = 300 if args.quick else 1000
-    args.steps = 300 if args.quick else None
-    arms = {name: compare(name, args) for name in args.arms}
-    training = AmortisedSettings() if args.steps is None else AmortisedSettings(steps=args.steps)
+    if args.quick:
+        args.steps, args.judge = 30, 10
+    args.test_goals = 200 if args.quick else 1000
+    if importlib.util.find_spec("mujoco") is None or importlib.util.find_spec("ruckig") is None:
+        args.judge = 0
+    before = load()
+    # not panda-kinetic: the numpy cost has no kinetic-limit term to compare with
+    checks = {case: gradient_check(case) for case in args.cases if not CASES[case][2]}
+    jobs = [(case, trainer) for case in args.cases for trainer in TRAINERS]
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        futures = [pool.submit(run, case, trainer, args) for case, trainer in jobs]
+        rows = [future.result() for future in futures]
+    import torch
+
+    summary = summarise(rows)
+    command = "python benchmarks/bench_autodiff.py" + "".join(f" {flag}" for flag in sys.argv[1:])
+    steps = args.steps or AmortisedSettings().steps
     report = {
         "meta": {
             "machine": machine_description(),
             "torch": torch.__version__,
             "numpy": np.__version__,
             "threads": 1,
-            "steps": training.steps,
-            "batch": training.batch,
+            "jobs": args.jobs,
+            "steps": steps,
+            "steps_note": f"{steps} steps"
+            + (" (the default is 6000; same budget for both trainers)" if steps != 6000 else ""),
+            "seed": args.seed,
             "test_goals": args.test_goals,
-            "seeds": args.seeds,
-            "command": "python benchmarks/bench_autodiff.py" + " --quick" * args.quick,
+            "judge": args.judge,
+            "load_before": before,
+            "load_after": load(),
+            "command": command,
         },
-        "arms": arms,
-        "summary": summarise(arms),
+        "rows": rows,
+        "summary": summary,
+        "gradient_checks": checks,
+        "verdict": {
+            "time": all(s["cpu_ratio"] <= TARGET_RATIO for s in summary),
+            "query": all(0.5 <= s["query_ratio"] <= 2.0 for s in summary),
+            "round_trip": all(r["npz_round_trip_identical"] for r in rows),
+        },
     }
-    name = "autodiff_quick" if args.quick else "autodiff"
     text = markdown(report)
-    write_report(name, report, text)
+    write_report("autodiff_quick" if args.quick else "autodiff", report, text)
     print(text)
 
 
