@@ -23,11 +23,13 @@ against the hand-derived gradient on the same weights and batch (float64).
 
 Run from the repository root (needs the ``autodiff`` extra; skips without torch)::
 
-    .venv/bin/python benchmarks/bench_autodiff.py [--steps 2000] [--jobs 2] [--quick]
+    .venv/bin/python benchmarks/bench_autodiff.py [--steps N] [--spatial-steps N] [--jobs J]
 
-``--steps`` applies to every case and both trainers (same budget: a fair comparison at
-fewer steps than the 6000 default); ``--jobs`` runs that many trainings at once (each
-single-threaded, in its own process). Writes ``benchmarks/results/autodiff.json``/``.md``.
+``--steps`` (planar cases) and ``--spatial-steps`` (spatial ones) apply to both trainers
+(the same budget: a fair comparison at fewer steps than the 6000 default); ``--jobs`` runs
+that many trainings at once (each single-threaded, in its own process). Every finished
+training is kept in ``results/autodiff/rows.jsonl`` and reused by a rerun of the same
+command. Writes ``benchmarks/results/autodiff.json`` and ``.md``.
 """
 
 from __future__ import annotations
@@ -39,17 +41,18 @@ for _variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import importlib.util  # noqa: E402
+import json  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
-from concurrent.futures import ProcessPoolExecutor  # noqa: E402
+from concurrent.futures import ProcessPoolExecutor, as_completed  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 import rtla  # noqa: E402
-from _report import machine_description, write_report  # noqa: E402
+from _report import RESULTS, machine_description, write_report  # noqa: E402
 from rtla.rtm import load_model, save_model  # noqa: E402
 from rtla.rtm.amortised import AmortisedRTM, AmortisedSettings  # noqa: E402
 from rtla.rtm.amortised.network import MLP  # noqa: E402
@@ -136,8 +139,9 @@ def run(case: str, trainer: str, args: argparse.Namespace) -> dict:
     task = held_out(case, args.test_goals)
     settings = rtla.ReachSettings(**reach)
     options = {**training, "trainer": trainer}
-    if args.steps is not None:
-        options["steps"] = args.steps
+    steps = args.spatial_steps if arm.dim == 3 else args.steps
+    if steps is not None:
+        options["steps"] = steps
     wall, cpu = time.perf_counter(), time.process_time()
     model = AmortisedRTM(arm, settings, **options).fit(seed=args.seed)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
@@ -317,7 +321,8 @@ def load() -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--cases", nargs="*", default=list(CASES), choices=list(CASES))
-    parser.add_argument("--steps", type=int, default=None, help="per training (default 6000)")
+    parser.add_argument("--steps", type=int, default=None, help="per planar training (6000)")
+    parser.add_argument("--spatial-steps", type=int, default=None, help="per spatial one")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--jobs", type=int, default=1, help="trainings at once")
     parser.add_argument("--judge", type=int, default=200, help="panda-kinetic reaches judged")
@@ -327,22 +332,39 @@ def main() -> None:
         print("bench_autodiff: torch is not installed (pip install 'rtla[autodiff]'); skipped")
         return
     if args.quick:
-        args.steps, args.judge = 30, 10
+        args.steps, args.spatial_steps, args.judge = 30, 30, 10
     args.test_goals = 200 if args.quick else 1000
     if importlib.util.find_spec("mujoco") is None or importlib.util.find_spec("ruckig") is None:
         args.judge = 0
     before = load()
     # not panda-kinetic: the numpy cost has no kinetic-limit term to compare with
     checks = {case: gradient_check(case) for case in args.cases if not CASES[case][2]}
-    jobs = [(case, trainer) for case in args.cases for trainer in TRAINERS]
+    # every finished training is kept (rows.jsonl); a rerun of the same command reuses them
+    partial = RESULTS / ("autodiff_quick" if args.quick else "autodiff") / "rows.jsonl"
+    partial.parent.mkdir(parents=True, exist_ok=True)
+    key = {"steps": args.steps, "spatial_steps": args.spatial_steps, "seed": args.seed}
+    done = {}
+    if partial.exists():
+        for line in partial.read_text().splitlines():
+            entry = json.loads(line)
+            if entry["key"] == key:
+                done[(entry["row"]["case"], entry["row"]["trainer"])] = entry["row"]
+    jobs = [(c, t) for c in args.cases for t in TRAINERS if (c, t) not in done]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         futures = [pool.submit(run, case, trainer, args) for case, trainer in jobs]
-        rows = [future.result() for future in futures]
+        for future in as_completed(futures):
+            row = future.result()
+            done[(row["case"], row["trainer"])] = row
+            with partial.open("a") as file:
+                file.write(json.dumps({"key": key, "row": row}) + "\n")
+    rows = [done[(c, t)] for c in args.cases for t in TRAINERS]
     import torch
 
     summary = summarise(rows)
     command = "python benchmarks/bench_autodiff.py" + "".join(f" {flag}" for flag in sys.argv[1:])
-    steps = args.steps or AmortisedSettings().steps
+    default = AmortisedSettings().steps
+    steps = args.steps or default
+    spatial = args.spatial_steps or default
     report = {
         "meta": {
             "machine": machine_description(),
@@ -351,8 +373,13 @@ def main() -> None:
             "threads": 1,
             "jobs": args.jobs,
             "steps": steps,
-            "steps_note": f"{steps} steps"
-            + (" (the default is 6000; same budget for both trainers)" if steps != 6000 else ""),
+            "spatial_steps": spatial,
+            "steps_note": f"{steps} steps (planar), {spatial} (spatial)"
+            + (
+                f" (the default is {default}; the same budget for both trainers)"
+                if default not in (steps, spatial) or steps != spatial
+                else ""
+            ),
             "seed": args.seed,
             "test_goals": args.test_goals,
             "judge": args.judge,

@@ -245,13 +245,20 @@ TRAINERS: dict[str, tuple[str, str, tuple[str, str] | None]] = {
 }
 
 
+def _installed(package: str) -> bool:
+    try:
+        return importlib.util.find_spec(package) is not None
+    except (ImportError, ValueError):  # a package blocked in sys.modules
+        return False
+
+
 def require_trainer(name: str) -> None:
     """Raise :class:`rtla.errors.ConfigurationError` (one line naming the extra) when
     the package trainer ``name`` needs is not installed; imports nothing."""
     if name not in TRAINERS:
         raise ConfigurationError(f"trainer must be one of {', '.join(TRAINERS)}; got {name!r}")
     needs = TRAINERS[name][2]
-    if needs is not None and importlib.util.find_spec(needs[0]) is None:
+    if needs is not None and not _installed(needs[0]):
         raise ConfigurationError(
             f"the {name} trainer needs {needs[0]}, which is not installed: "
             f"pip install 'rtla[{needs[1]}]' (or use trainer numpy)"

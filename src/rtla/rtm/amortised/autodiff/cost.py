@@ -5,8 +5,8 @@ go through the closed form of :class:`rtla.rtm.amortised.costs.ClosedForm`:
 
 * postures ``(..., H, N)`` executed as the minimum-effort profile ``theta_n = d_n v``
   from the start (``d = q - q0``; ``h^T v = 1``, so the final posture is the output);
-* thetas ``(..., H, B, N)`` rolled out: ``[q(T) - q0, weighted accelerations (, sqrt(k_R)
-  q'(T))] = theta @ fused``.
+* thetas ``(..., H, B, N)`` rolled out: ``[q(T) - q0, weighted accelerations] = theta @
+  fused``.
 
 Terms: reach ``k_T |x(q) - goal|^2``, comfort ``k_C max_n |q_n|``, acceleration, the
 position-limit term on the final posture (as the numpy trainer: a minimum-effort move
@@ -14,7 +14,7 @@ from a start within the limits stays between start and posture), and -- what the
 hand-derived numpy cost lacks -- the task's velocity, acceleration and jerk limits
 (``k_L sum_n max(peak_n / bound_n - 1, 0)^2``, peaks over the time grid of
 :data:`rtla.closed_form_cost.KINETIC_MATRICES`, linear in theta) and, for postures, the
-rest term ``k_R |q'(T)|^2`` (the theta rows of ``fused`` already hold it). The
+rest term ``k_R |q'(T)|^2``. The
 self-collision term (a mesh distance in numpy) is not trained on, by either trainer.
 """
 
@@ -61,7 +61,9 @@ class TorchCost:
             matrix = np.asarray(KINETIC_MATRICES[kind](rollout), dtype=float)
             peak = float(np.max(np.abs(matrix @ profile)))
             self.kinetic.append((tensor(matrix), peak, tensor(bound)))
-        final_speed = float(np.asarray(rollout.velocity_matrix)[-1] @ profile)
+        final_velocity = np.asarray(rollout.velocity_matrix)[-1]  # q'(T) = theta^T (this)
+        self.final_velocity = tensor(final_velocity)
+        final_speed = float(final_velocity @ profile)
         #: k_R (v_T . v)^2: the rest cost of a unit move along the profile
         self.rest_per_move = closed.rest_weight * final_speed**2
 
@@ -113,8 +115,11 @@ class TorchCost:
         lead = thetas.shape[:-2]
         flat = thetas.reshape(-1, b * n) @ self.fused
         final = starts + flat[:, :n].reshape(*lead, n)
-        rest = flat[:, n:]
-        cost = (rest * rest).sum(-1).reshape(lead)
+        accelerations = flat[:, n:]
+        cost = (accelerations * accelerations).sum(-1).reshape(lead)
+        if self.closed.rest_weight > 0:
+            speed = torch.einsum("b,...bn->...n", self.final_velocity, thetas)
+            cost = cost + self.closed.rest_weight * (speed * speed).sum(-1)
         if self.kinetic:
             peaks = [
                 torch.einsum("kb,...bn->...kn", matrix, thetas).abs().amax(-2)
