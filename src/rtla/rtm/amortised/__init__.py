@@ -29,6 +29,10 @@ Two ingredients matter:
 
 Prediction needs only numpy; a trained model is a few weight matrices (``arrays()``)
 plus plain-data settings (``config()``); save it with :func:`rtla.rtm.save_model`.
+Training computes its gradients by hand in numpy (``trainer="numpy"``, the default) or
+by PyTorch's autograd through the same cost (``trainer="torch"``, the ``autodiff``
+extra, :mod:`rtla.rtm.amortised.autodiff`, which also trains on the kinetic-limit and
+rest terms); the model is the same either way.
 
 Modules: :mod:`~rtla.rtm.amortised.settings` (:class:`AmortisedSettings`),
 :mod:`~rtla.rtm.amortised.costs` (the closed-form cost and its gradients),
@@ -40,7 +44,7 @@ Modules: :mod:`~rtla.rtm.amortised.settings` (:class:`AmortisedSettings`),
 
 from rtla.rtm.amortised.model import PREDICT_CHUNK, AmortisedRTM
 from rtla.rtm.amortised.polish import gauss_newton_polish
-from rtla.rtm.amortised.settings import OUTPUTS, START_MODES, AmortisedSettings
+from rtla.rtm.amortised.settings import OUTPUTS, START_MODES, TRAINERS, AmortisedSettings
 from rtla.rtm.amortised.training import GOAL_POOL, TrainProgress
 
 __all__ = [
@@ -48,6 +52,7 @@ __all__ = [
     "OUTPUTS",
     "PREDICT_CHUNK",
     "START_MODES",
+    "TRAINERS",
     "AmortisedRTM",
     "AmortisedSettings",
     "TrainProgress",
