@@ -165,6 +165,7 @@ def run(case: str, trainer: str, args: argparse.Namespace) -> dict:
         "cpu_per_step_ms": 1e3 * cpu / steps,
         "query_single_ms": single_ms,
         "query_goals_per_s": per_s,
+        "load_average": load(),
     }
     if case == "panda-kinetic" and args.judge:
         row["limits_judged"] = judged(model, task, args.judge)
@@ -244,8 +245,10 @@ def markdown(report: dict) -> str:
         f"seed {meta['seed']}; {meta['test_goals']} held-out goals; numpy inference for both. "
         f"One thread per training (torch {meta['torch']}, numpy {meta['numpy']}); "
         f"{meta['machine']}, {meta['jobs']} training(s) at once, shared with other jobs "
-        f"(load average {meta['load_before']} before, {meta['load_after']} after: wall "
-        "times indicative, CPU time per step is the steadier measure). "
+        f"(load average {meta['load_before']} before, {meta['load_after']} after this run; "
+        f"{meta['reused']} trainings reused from an interrupted run of the same command, "
+        "results/autodiff/rows.jsonl: wall times indicative, CPU time per step is the "
+        "steadier measure). "
         f"Run: `{meta['command']}`.",
         "",
         "| case | arm | trainer | one-shot within R_c | within 5 mm | median err mm | mean cost "
@@ -350,6 +353,7 @@ def main() -> None:
             if entry["key"] == key:
                 done[(entry["row"]["case"], entry["row"]["trainer"])] = entry["row"]
     jobs = [(c, t) for c in args.cases for t in TRAINERS if (c, t) not in done]
+    reused = len(args.cases) * len(TRAINERS) - len(jobs)
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         futures = [pool.submit(run, case, trainer, args) for case, trainer in jobs]
         for future in as_completed(futures):
@@ -383,6 +387,7 @@ def main() -> None:
             "seed": args.seed,
             "test_goals": args.test_goals,
             "judge": args.judge,
+            "reused": reused,
             "load_before": before,
             "load_after": load(),
             "command": command,
