@@ -163,13 +163,3 @@ def _command() -> Any:
     import typer
 
     return typer.main.get_command(app)
-
-
-def _error_line(message: str) -> None:
-    stderr_console.print(
-        f"rtla: error: {' '.join(message.split())}", highlight=False, markup=False, soft_wrap=True
-    )
-
-
-def _console_main() -> None:
-    sys.exit(main())

@@ -12,15 +12,18 @@ one-cycle schedule (:func:`rtla.rtm.amortised.network.one_cycle_learning_rate`).
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import math
 import os
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import numpy as np
 
 from rtla.arms.base import Arm
+from rtla.errors import ConfigurationError
 from rtla.rtm.amortised.checkpoint import TrainingCheckpoint
 from rtla.rtm.amortised.checkpoint import interval as checkpoint_interval
 from rtla.rtm.amortised.costs import posture_cost, theta_cost
@@ -194,19 +197,83 @@ def training_gradient(
     return net.backward(grad.reshape(batch, -1).astype(dtype, copy=False), cache)
 
 
-def _gradient_step(
-    model: AmortisedRTM,
-    optimiser: Adam,
-    goals: np.ndarray,
-    starts: np.ndarray,
-    weight: float,
-    tau: float,
-    learning_rate: float,
-) -> None:
-    """One Adam step on the head-weighted closed-form cost of one batch of tasks."""
-    assert model.net is not None
-    grads = training_gradient(model, goals, starts, weight, tau)
-    optimiser.step(model.net.weights, grads, learning_rate)
+class Stepper(Protocol):
+    """One trainer's gradient steps on ``model.net`` (whose weights it updates in place)."""
+
+    def step(
+        self,
+        goals: np.ndarray,
+        starts: np.ndarray,
+        weight: float,
+        tau: float,
+        learning_rate: float,
+    ) -> None:
+        """One optimiser step on the head-weighted cost of one batch of tasks."""
+
+    def finish(self) -> None:
+        """Leave the final weights in ``model.net`` (float32 numpy arrays)."""
+
+
+class NumpyStepper:
+    """The hand-derived trainer: :func:`training_gradient` and the numpy :class:`Adam`."""
+
+    def __init__(self, model: AmortisedRTM) -> None:
+        assert model.net is not None
+        self.model = model
+        self.optimiser = Adam(model.net.weights)
+
+    def step(
+        self,
+        goals: np.ndarray,
+        starts: np.ndarray,
+        weight: float,
+        tau: float,
+        learning_rate: float,
+    ) -> None:
+        """One Adam step on the head-weighted closed-form cost of one batch of tasks."""
+        assert self.model.net is not None
+        grads = training_gradient(self.model, goals, starts, weight, tau)
+        self.optimiser.step(self.model.net.weights, grads, learning_rate)
+
+    def finish(self) -> None:
+        """Nothing to do: the weights are updated in place."""
+
+
+#: Every trainer (:attr:`AmortisedSettings.trainer`): the module and class of its
+#: stepper (imported only when chosen) and the package it needs with the extra that
+#: installs it (None: the core's own numpy).
+TRAINERS: dict[str, tuple[str, str, tuple[str, str] | None]] = {
+    "numpy": (__name__, "NumpyStepper", None),
+    "torch": ("rtla.rtm.amortised.autodiff.trainer", "TorchStepper", ("torch", "autodiff")),
+}
+
+
+def _installed(package: str) -> bool:
+    try:
+        return importlib.util.find_spec(package) is not None
+    except (ImportError, ValueError):  # a package blocked in sys.modules
+        return False
+
+
+def require_trainer(name: str) -> None:
+    """Raise :class:`rtla.errors.ConfigurationError` (one line naming the extra) when
+    the package trainer ``name`` needs is not installed; imports nothing."""
+    if name not in TRAINERS:
+        raise ConfigurationError(f"trainer must be one of {', '.join(TRAINERS)}; got {name!r}")
+    needs = TRAINERS[name][2]
+    if needs is not None and not _installed(needs[0]):
+        raise ConfigurationError(
+            f"the {name} trainer needs {needs[0]}, which is not installed: "
+            f"pip install 'rtla[{needs[1]}]' (or use trainer numpy)"
+        )
+
+
+def make_stepper(model: AmortisedRTM) -> Stepper:
+    """The stepper of ``model.training.trainer`` for ``model`` (its network initialised)."""
+    name = model.training.trainer
+    require_trainer(name)
+    module, cls, _ = TRAINERS[name]
+    return cast(Stepper, getattr(importlib.import_module(module), cls)(model))
 
 
 def train(
@@ -230,15 +297,18 @@ def train(
     checkpoint
         A file for checkpoints (:mod:`rtla.rtm.amortised.checkpoint`): written every
         10 % of the steps; a checkpoint of this same training found there is continued
-        from, with the same result as an uninterrupted training.
+        from, with the same result as an uninterrupted training. The numpy trainer's
+        only (the torch trainer keeps its optimiser state in torch: not checkpointed).
     """
     settings = model.training
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    if settings.trainer != "numpy":
+        checkpoint = None
     saver = None if checkpoint is None else TrainingCheckpoint(checkpoint, _fingerprint(model, rng))
     started = time.perf_counter()
     sizes = [model.n_inputs, *[settings.hidden] * settings.layers, model.n_outputs]
     model.net = MLP.initialise(sizes, rng, output_scale=0.5)
-    optimiser = Adam(model.net.weights)
+    stepper = make_stepper(model)
     validation_rng = np.random.default_rng(rng.integers(2**63))
     sampler = TaskSampler(model.arm, rng)
     count = settings.validation_goals
@@ -247,18 +317,17 @@ def train(
     validation = Validation(model, validation_goals, validation_starts, progress, started)
     schedules = Schedules(settings, model.settings.reach_weight)
     first, spent = 0, 0.0
-    if saver is not None:  # continue an interrupted training of these same settings
+    optimiser = getattr(stepper, "optimiser", None)
+    if saver is not None and optimiser is not None:  # continue an interrupted training
         first, spent = saver.restore(model.net, optimiser, rng, validation.history)
     every = checkpoint_interval(settings.steps)
-    weight = schedules.reach_weight(first / settings.steps)
+    weight = schedules.reach_weight(first / settings.steps) if first else schedules.initial_weight
     for step in range(first, settings.steps):
         fraction = step / settings.steps
         weight = schedules.reach_weight(fraction)
         goals = sampler.goals(settings.batch, rng)
         starts = _starts(model, sampler, settings.batch, rng)
-        _gradient_step(
-            model,
-            optimiser,
+        stepper.step(
             goals,
             starts,
             weight,
@@ -267,9 +336,11 @@ def train(
         )
         if (step + 1) % settings.eval_every == 0 or step == 0:
             validation.record(step + 1, weight)
-        if saver is not None and (step + 1) % every == 0 and step + 1 < settings.steps:
-            elapsed = spent + time.perf_counter() - started
-            saver.save(step + 1, model.net, optimiser, rng, validation.history, elapsed)
+        if saver is not None and optimiser is not None:
+            if (step + 1) % every == 0 and step + 1 < settings.steps:
+                elapsed = spent + time.perf_counter() - started
+                saver.save(step + 1, model.net, optimiser, rng, validation.history, elapsed)
+    stepper.finish()
     if count and validation.history["step"][-1] != settings.steps:
         validation.record(settings.steps, weight)
     model.history = validation.history
@@ -287,4 +358,15 @@ def _fingerprint(model: AmortisedRTM, rng: np.random.Generator) -> dict[str, Any
     }
 
 
-__all__ = ["GOAL_POOL", "TaskSampler", "TrainProgress", "train"]
+__all__ = [
+    "GOAL_POOL",
+    "TRAINERS",
+    "NumpyStepper",
+    "Stepper",
+    "TaskSampler",
+    "TrainProgress",
+    "make_stepper",
+    "require_trainer",
+    "train",
+    "training_gradient",
+]
