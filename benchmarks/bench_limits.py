@@ -121,42 +121,54 @@ def judge(arm, settings, starts, thetas, finals, distances, radius) -> dict:
     }
 
 
-def benchmark_arm(name: str, n_goals: int, train_steps: int, pibb_only: bool = False) -> dict:
-    """(a)-(c) on one robot; ``pibb_only``: PI^BB alone (no model trained)."""
-    from rtla.rtm.amortised import AmortisedRTM
-
+def benchmark_arm(
+    name: str, n_goals: int, train_steps: int, pibb_only: bool = False, rtm_only: bool = False
+) -> dict:
+    """(a)-(c) on one robot; ``pibb_only``: PI^BB alone (no model trained); ``rtm_only``:
+    the reach task model's rows alone (no PI^BB)."""
     arm = rtla.arm_from_spec(name)
     rng = np.random.default_rng(0)
     goals = arm.forward(rng.uniform(*arm.sampling_range().T, (n_goals, arm.n_joints)))
     starts = np.broadcast_to(arm.default_start(), (n_goals, arm.n_joints))
     task = rtla.ReachTask(arm, goals, starts, allow_unreachable=True)  # reach bound approximate
+    out: dict = {"arm": name, "limits": arm.limits.to_dict()}
+    if not rtm_only:
+        out["pibb"] = pibb_rows(arm, task, starts, n_goals)
+        print(f"{name}: PI^BB {out['pibb']['every_limit_holds']:.1%} meet every limit", flush=True)
+    if pibb_only:
+        return out
+    return rtm_rows(out, arm, task, goals, starts, train_steps)
+
+
+def pibb_rows(arm, task, starts: np.ndarray, n_goals: int) -> dict:
+    """PI^BB from scratch on every goal, judged."""
     started = time.perf_counter()
     solved = rtla.solve(task, seed=1)
     pibb_seconds = time.perf_counter() - started
-    out = {
-        "arm": name,
-        "limits": arm.limits.to_dict(),
-        "pibb": {
-            **judge(
-                arm,
-                task.settings,
-                starts,
-                solved.theta,
-                solved.final_configuration,
-                solved.final_distance,
-                task.radius,
-            ),
-            "solve_ms_per_goal": 1000 * pibb_seconds / n_goals,
-            "rollouts_per_goal": float(np.nanmax(solved.history["rollouts"], axis=0).mean()),
-            "restarts": rtla.PIBBSettings().restarts_for(
-                position_limits=task.limits is not None, from_scratch=True
-            ),
-            "load_average": os.getloadavg()[0],
-        },
+    return {
+        **judge(
+            arm,
+            task.settings,
+            starts,
+            solved.theta,
+            solved.final_configuration,
+            solved.final_distance,
+            task.radius,
+        ),
+        "solve_ms_per_goal": 1000 * pibb_seconds / n_goals,
+        "rollouts_per_goal": float(np.nanmax(solved.history["rollouts"], axis=0).mean()),
+        "restarts": rtla.PIBBSettings().restarts_for(
+            position_limits=task.limits is not None, from_scratch=True
+        ),
+        "load_average": os.getloadavg()[0],
     }
-    print(f"{name}: PI^BB {out['pibb']['every_limit_holds']:.1%} meet every limit", flush=True)
-    if pibb_only:
-        return out
+
+
+def rtm_rows(out: dict, arm, task, goals: np.ndarray, starts: np.ndarray, train_steps: int) -> dict:
+    """The amortised model trained for ``train_steps``, one-shot and refined, judged."""
+    from rtla.rtm.amortised import AmortisedRTM
+
+    name = out["arm"]
     started = time.perf_counter()
     model = AmortisedRTM(arm, steps=train_steps).fit(seed=0)
     training = time.perf_counter() - started
@@ -190,7 +202,7 @@ def benchmark_arm(name: str, n_goals: int, train_steps: int, pibb_only: bool = F
             task.radius,
         ),
         "refine_updates": REFINE_UPDATES,
-        "refine_ms_per_goal": 1000 * refine_seconds / n_goals,
+        "refine_ms_per_goal": 1000 * refine_seconds / len(goals),
     }
     print(f"{name}: RTM + refine {out['rtm_refined']['within_rc']:.1%} within R_c", flush=True)
     return out
@@ -248,8 +260,10 @@ def markdown(report: dict) -> str:
             binding = ", ".join(
                 f"{k} {100 * v:.0f} %" for k, v in sorted(r["binding_limit_share"].items())
             )
+            steps = arm.get("rtm", {}).get("train_steps")
+            trained = f" ({steps} steps)" if learner != "pibb" and steps else ""
             lines.append(
-                f"| {arm['arm']} | {LEARNERS[learner]} "
+                f"| {arm['arm']} | {LEARNERS[learner]}{trained} "
                 f"| {100 * r['within_rc']:.1f} % | {100 * r['within_5mm']:.1f} % "
                 f"| {100 * r['every_limit_holds']:.1f} % "
                 f"| {100 * r['every_limit_holds_and_within_rc']:.1f} % | {per} "
@@ -299,9 +313,26 @@ def main() -> None:
         action="store_true",
         help="re-run PI^BB alone and merge its rows into the existing results",
     )
+    parser.add_argument(
+        "--rtm-only",
+        action="store_true",
+        help="re-run the reach task model's rows alone and merge them into the results",
+    )
+    parser.add_argument("--train-steps", type=int, default=None, help="training steps of the model")
     arguments = parser.parse_args()
     n_goals = arguments.goals or (100 if arguments.quick else 1000)
     steps = 1500 if arguments.quick else AmortisedSettings().steps
+    steps = arguments.train_steps or steps
+    if arguments.rtm_only:
+        from _report import RESULTS
+
+        report = json.loads((RESULTS / "limits.json").read_text())
+        rows = {row["arm"]: row for row in report["arms"]}
+        for name in arguments.arms.split(","):
+            rows[name].update(benchmark_arm(name, n_goals, steps, rtm_only=True))
+            rows[name]["limits"] = rtla.arm_from_spec(name).limits.to_dict()
+        write_report("limits", report, markdown(report))
+        return
     if arguments.pibb_only:
         from _report import RESULTS
 

@@ -144,7 +144,7 @@ BASE_ARGS = {
         "--no-plots",
         "--json",
     ],
-    "predict": ["predict", "model", "--goal", "0.4", "0.3", "--json"],
+    "predict": ["predict", "model", "--goal", "0.4", "0.3", "--no-plots", "--json"],
     "evaluate": [
         "evaluate",
         "model",
@@ -309,7 +309,7 @@ def goals_cases(draw: st.DrawFn) -> Case:
     if command == "evaluate":
         args += ["--no-scratch", "--no-plots", "--out", "out"]
     elif draw(st.booleans()):
-        args += ["--out", "out"]
+        args += ["--out", "out", "--no-plots"]  # reach.gif: seconds per case
     name = "goals.csv/" if data is None else "goals.csv"
     return Case(args, {name: data, "adir/": None, "model": "nearest"}, f"goals-{mutation}")
 

@@ -248,13 +248,13 @@ def evaluate_model(
     goals: np.ndarray,
     starts: np.ndarray,
     *,
+    rollout: Any = None,
+    replan_every: float | None = None,
     refine_updates: int = 0,
     refine_space: str = "posture",
     seed: int = 0,
     scratch: bool = True,
     pibb_settings: PIBBSettings | None = None,
-    rollout: Any = None,
-    replan_every: float | None = None,
 ) -> dict[str, Any]:
     """Metrics of ``model`` on ``goals`` from ``starts`` (see the module docstring).
 

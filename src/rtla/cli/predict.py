@@ -78,6 +78,9 @@ def predict(
     limits: LimitsFile = None,
     control_rate_hz: ControlRate = None,
     replan_every: ReplanEveryOption = None,
+    no_plots: Annotated[
+        bool, typer.Option("--no-plots", help="Skip the animations (reach.gif) of --out.")
+    ] = False,
     as_json: JsonFlag = False,
 ) -> None:
     """Predict the reach of each goal with a trained model (optionally refined)."""
@@ -165,7 +168,7 @@ def predict(
                     closed_path = out / f"closed_loop_{number:04d}.csv"
                     write_csv(closed_path, *result.closed_loop_table(i))
                     predictions[i]["closed_loop"]["trajectory_csv"] = str(closed_path)
-                if number <= MAX_ANIMATIONS:  # the motion animated: reach.gif, reach_0002.gif
+                if number <= MAX_ANIMATIONS and not no_plots:  # reach.gif, reach_0002.gif ...
                     name = ANIMATION_FILE if number == 1 else f"reach_{number:04d}.gif"
                     gif = save_reach_animation(out / name, result.task.subset(i), result.thetas[i])
                     predictions[i]["animation_gif"] = str(gif)
