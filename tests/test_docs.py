@@ -365,7 +365,7 @@ def test_predict_json_fields(small_model):
             "--replan-every", "0.2", "--out", str(out.parent / "closed_predicted"),
         )  # fmt: skip
         added = set(closed["predictions"][0]) - set(data["predictions"][0])
-        assert added == {"closed_loop", "trajectory_csv"}
+        assert added == {"closed_loop", "trajectory_csv", "animation_gif"}
         record = closed["predictions"][0]["closed_loop"]
         assert sorted(record) == sorted(documented_fields("predict.predictions.closed_loop"))
 

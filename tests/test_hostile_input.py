@@ -135,9 +135,9 @@ def test_hostile_model_folders(family, fixtures, models):
     run()
 
 
-#: Until the store is opened read-only (issue 12 class 8, the store-locking change),
-#: reading a malformed store may rewrite it; every other file still counts.
-STORE_PENDING = ("model/babble.sqlite", "model/babble.sqlite-wal", "model/babble.sqlite-shm")
+#: A malformed store is read with mode=ro when it has a -wal file (a writer may be at
+#: work), which lets SQLite make its -shm beside it; the store itself is never written.
+STORE_PENDING = ("model/babble.sqlite-wal", "model/babble.sqlite-shm")
 
 
 @_settings(8)

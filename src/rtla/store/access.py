@@ -1,9 +1,10 @@
 """How a babbling store file is opened, locked and replaced: one writer, any readers.
 
-* :func:`connect` opens the SQLite file read-write (WAL journal), or read-only with a
-  ``mode=ro`` URI that never creates, converts or writes the file; in a folder without
-  write access (where SQLite cannot make the WAL's shared-memory file) it reads the
-  file as immutable.
+* :func:`connect` opens the SQLite file read-write (WAL journal), or read-only: a store
+  at rest (no ``-wal`` file: no writer) as immutable, which creates no file beside it;
+  one being written with a ``mode=ro`` URI that never creates, converts or writes the
+  store (immutable again in a folder without write access, where SQLite cannot make the
+  WAL's shared-memory file).
 * :class:`StoreLock` is the writer's lock: ``fcntl.flock`` on ``<store>.lock`` next to
   the store, held for the whole run. A second writer is refused at once with a line
   naming the holder (process id, host, start time). The kernel drops the lock when the
@@ -59,7 +60,12 @@ def connect(path: Path, read_only: bool = False) -> sqlite3.Connection:
     if not path.is_file():
         raise ConfigurationError(f"no babbling store at {path}")
     uri = "file:" + quote(str(path.resolve()))
-    for options in ("mode=ro", "mode=ro&immutable=1"):
+    # A writer in WAL mode always has its -wal file; without one the store is at rest
+    # (its last writer checkpointed and closed), and reading it as immutable creates no
+    # -wal/-shm files beside it. With one, mode=ro sees the writer's committed chunks.
+    at_rest = not path.with_name(path.name + "-wal").exists()
+    choices = ("mode=ro&immutable=1",) if at_rest else ("mode=ro", "mode=ro&immutable=1")
+    for options in choices:
         connection = sqlite3.connect(f"{uri}?{options}", uri=True, isolation_level=None)
         try:
             connection.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()
