@@ -77,7 +77,7 @@ class TorchStepper:
         for p in self.params:
             p.grad = None
         self.loss(goals, starts, weight, tau).backward()
-        return [p.grad.numpy().copy() for p in self.params]  # type: ignore[union-attr]
+        return [p.grad.numpy().copy() for p in self.params]  # type: ignore[union-attr, unused-ignore]
 
     def step(
         self,
