@@ -22,8 +22,6 @@ for _variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 import argparse  # noqa: E402
-import contextlib  # noqa: E402
-import io  # noqa: E402
 import json  # noqa: E402
 import shutil  # noqa: E402
 import sys  # noqa: E402
@@ -41,8 +39,9 @@ from hypothesis import seed as hypothesis_seed  # noqa: E402
 
 from _report import machine_description, write_report  # noqa: E402
 from hostile_strategies import (  # noqa: E402
-    ARM,
+    STORE_PENDING,
     allowed_outputs,
+    build_fixtures,
     cli_cases,
     goals_cases,
     model_cases,
@@ -57,36 +56,6 @@ from hostile_strategies import (  # noqa: E402
 #: Share of the cases per family (the CI suite's proportions).
 SHARES = {"cli": 700, "goals": 500, "urdf": 300, "model": 600, "store": 8}
 #: Reading a malformed store may rewrite it until the store is opened read-only.
-STORE_PENDING = ("model/babble.sqlite", "model/babble.sqlite-wal", "model/babble.sqlite-shm")
-
-
-def build_fixtures(root: Path) -> dict[str, Path]:
-    from rtla.cli import main
-
-    nearest = root / "nearest"
-    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-        code = main(
-            [
-                "babble",
-                "--arm",
-                ARM,
-                "--goals",
-                "20",
-                "--chunk-size",
-                "20",
-                "--backend",
-                "serial",
-                "--model",
-                "nearest",
-                "--out",
-                str(nearest),
-                "--no-plots",
-                "--json",
-            ]
-        )
-    assert code == 0
-    amortised = Path(__file__).resolve().parents[1] / "tests/data/amortised_v1/planar_posture_fixed"
-    return {"nearest": nearest, "amortised": amortised}
 
 
 def model_inputs(fixtures: dict[str, Path]) -> dict:

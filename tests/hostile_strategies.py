@@ -783,3 +783,24 @@ def outcome_label(outcome: Outcome) -> str:
     """``exit 0``, ``exit 2`` or the first violation (for counts by outcome)."""
     problems = violations(outcome)
     return problems[0].split(":")[0] if problems else f"exit {outcome.code}"
+
+
+#: A malformed store is read with mode=ro when it has a -wal file (a writer may be at
+#: work), which lets SQLite make its -shm beside it; the store itself is never written.
+STORE_PENDING = ("model/babble.sqlite-wal", "model/babble.sqlite-shm")
+#: The amortised model folder the model-folder cases mutate.
+AMORTISED = Path(__file__).parent / "data" / "amortised_v1" / "planar_posture_fixed"
+
+
+def build_fixtures(root: Path) -> dict[str, Path]:
+    """A small nearest-neighbour model folder (with its store) under ``root``, and the
+    amortised one: the valid folders the cases start from."""
+    from rtla.cli import main
+
+    nearest = root / "nearest"
+    options = ["--goals", "20", "--chunk-size", "20", "--backend", "serial", "--model"]
+    arguments = ["babble", "--arm", ARM, *options, "nearest", "--out", str(nearest)]
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        code = main([*arguments, "--no-plots", "--json"])
+    assert code == 0
+    return {"nearest": nearest, "amortised": AMORTISED}

@@ -10,8 +10,6 @@ ten times as many; benchmarks/bench_hostile.py reports counts by outcome.
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import os
 import shutil
@@ -24,9 +22,10 @@ from hypothesis import HealthCheck, given, settings
 
 from conftest import run_rtla
 from hostile_strategies import (
-    ARM,
+    STORE_PENDING,
     Case,
     allowed_outputs,
+    build_fixtures,
     cli_cases,
     goals_cases,
     model_cases,
@@ -38,7 +37,6 @@ from hostile_strategies import (
 )
 
 SCALE = float(os.environ.get("RTLA_HOSTILE_SCALE", "1"))
-AMORTISED = Path(__file__).parent / "data" / "amortised_v1" / "planar_posture_fixed"
 
 
 def _settings(examples: int) -> settings:
@@ -55,32 +53,7 @@ def _settings(examples: int) -> settings:
 @pytest.fixture(scope="module")
 def fixtures(tmp_path_factory):
     """A small nearest-neighbour model folder (with its store) and the amortised one."""
-    from rtla.cli import main
-
-    root = tmp_path_factory.mktemp("hostile-fixtures")
-    nearest = root / "nearest"
-    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-        code = main(
-            [
-                "babble",
-                "--arm",
-                ARM,
-                "--goals",
-                "20",
-                "--chunk-size",
-                "20",
-                "--backend",
-                "serial",
-                "--model",
-                "nearest",
-                "--out",
-                str(nearest),
-                "--no-plots",
-                "--json",
-            ]
-        )
-    assert code == 0
-    return {"nearest": nearest, "amortised": AMORTISED}
+    return build_fixtures(tmp_path_factory.mktemp("hostile-fixtures"))
 
 
 @pytest.fixture(scope="module")
@@ -133,11 +106,6 @@ def test_hostile_model_folders(family, fixtures, models):
         _check(case, fixtures)
 
     run()
-
-
-#: A malformed store is read with mode=ro when it has a -wal file (a writer may be at
-#: work), which lets SQLite make its -shm beside it; the store itself is never written.
-STORE_PENDING = ("model/babble.sqlite-wal", "model/babble.sqlite-shm")
 
 
 @_settings(8)
