@@ -32,13 +32,14 @@ from rtla.store import STORE_NAME, BabbleStore, StoreLock
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 ENV = {**os.environ, "PYTHONPATH": str(SRC), "OMP_NUM_THREADS": "1"}
-#: A babble long enough to be interrupted three times (40 chunks of 10 tasks).
+#: A babble long enough to be interrupted three times (120 chunks of 10 tasks).
+GOALS = 1200
 BABBLE = [
     "babble",
     "--arm",
     "planar:1,1",
     "--goals",
-    "400",
+    str(GOALS),
     "--chunk-size",
     "10",
     "--updates",
@@ -110,6 +111,7 @@ def _tasks_done(path: Path) -> int:
 
 
 def _wait_for_progress(process: subprocess.Popen, store: Path, beyond: int) -> None:
+    """Return once the store holds more than ``beyond`` tasks (or the run has ended)."""
     deadline = time.monotonic() + 120
     while _tasks_done(store) <= beyond and process.poll() is None:
         assert time.monotonic() < deadline, "the run made no progress"
@@ -168,10 +170,15 @@ def test_sigint_sigterm_sigkill_at_random_moments_then_resume_equals_an_uninterr
     out = tmp_path / "run"
     store = out / STORE_NAME
     done = 0
-    for how in ("SIGINT to the group (Ctrl-C)", "SIGTERM", "SIGKILL"):
+    # The moments are drawn as numbers of stored tasks (one in each of three windows over
+    # the first 60 % of the run), then a short random delay: a fast machine cannot finish
+    # the run before the last signal, a slow one still gets it mid-chunk.
+    windows = ((0.05, 0.2), (0.25, 0.4), (0.45, 0.6))
+    moments = [int(rng.uniform(low, high) * GOALS) for low, high in windows]
+    for how, moment in zip(("SIGINT to the group (Ctrl-C)", "SIGTERM", "SIGKILL"), moments):
         process = _start([*BABBLE, "--out", str(out), "--resume"])
-        _wait_for_progress(process, store, done)
-        time.sleep(float(rng.uniform(0.0, 0.4)))
+        _wait_for_progress(process, store, max(done, moment))
+        time.sleep(float(rng.uniform(0.0, 0.05)))
         if how.startswith("SIGINT"):
             os.killpg(process.pid, signal.SIGINT)
         else:
@@ -180,7 +187,7 @@ def test_sigint_sigterm_sigkill_at_random_moments_then_resume_equals_an_uninterr
         _assert_no_survivor(process.pid)
         assert process.returncode != 0, f"the run ended before {how}"
         done = _tasks_done(store)
-        assert 0 < done < 400 and done % 10 == 0  # whole chunks only
+        assert 0 < done < GOALS and done % 10 == 0  # whole chunks only
         if how == "SIGKILL":
             assert process.returncode == -signal.SIGKILL
             continue
@@ -190,7 +197,7 @@ def test_sigint_sigterm_sigkill_at_random_moments_then_resume_equals_an_uninterr
         message = lines[-1]
         assert "Traceback" not in stderr
         assert message.startswith("rtla: error: interrupted")
-        assert f"{done} of 400 tasks kept in {store}" in message
+        assert f"{done} of {GOALS} tasks kept in {store}" in message
         assert "--resume" in message
     finished = _rtla([*BABBLE, "--out", str(out), "--resume", "--json"])
     assert finished.returncode == 0, finished.stderr
@@ -201,7 +208,7 @@ def test_sigint_sigterm_sigkill_at_random_moments_then_resume_equals_an_uninterr
 
 def test_a_second_writer_is_refused_with_one_line_naming_the_first(tmp_path):
     out = tmp_path / "run"
-    longer = [*BABBLE[:4], "4000", *BABBLE[5:]]  # still running when the second ends
+    longer = [*BABBLE[:4], str(10 * GOALS), *BABBLE[5:]]  # still running when the second ends
     first = _start([*longer, "--out", str(out)])
     try:
         _wait_for_progress(first, out / STORE_NAME, 0)
@@ -239,8 +246,8 @@ def test_a_full_disk_is_one_line_and_exit_2_and_the_store_resumes(tmp_path, refe
     assert lines[-1].startswith("rtla: error: ")
     assert "cannot write the babbling store" in lines[-1] and "--resume" in lines[-1]
     done = _tasks_done(store)
-    assert 0 < done < 400 and done % 10 == 0
-    assert f"{done} of 400 tasks kept" in lines[-1]
+    assert 0 < done < GOALS and done % 10 == 0
+    assert f"{done} of {GOALS} tasks kept" in lines[-1]
     with BabbleStore.open(store) as opened:  # intact: every kept chunk complete
         assert opened.n_tasks() == 10 * len(opened.completed_chunks())
     resumed = _rtla([*BABBLE, "--out", str(out), "--resume"])
