@@ -35,8 +35,7 @@ DEMO_TARGETS := demo-reach
 DEMO_TARGETS += demo-pdff
 DEMO_TARGETS += demo-babble
 DEMO_TARGETS += demo-robot
-# demo-closed-loop (make demo-closed-loop) is not in make demo while closed-loop
-# re-planning misses on the Panda (docs/dynamics.md, closed-loop results).
+DEMO_TARGETS += demo-closed-loop
 
 .PHONY: help venv install install-test demo $(DEMO_TARGETS) demo-closed-loop test docs lint format bench clean distclean
 
@@ -100,7 +99,8 @@ demo-robot: $(VENV)/.installed-robots
 
 # Closed-loop correction on the Panda in MuJoCo: a small servo-corrected model (about a
 # minute of training), then one reach on a perturbed arm (masses, damping and servo gains
-# off the model's), executed open loop and re-planned every 0.1 s from the simulated state.
+# off the model's), executed open loop and re-planned every 0.1 s from the simulated state
+# (predictive re-plans on the arm identified from its measured motion).
 demo-closed-loop: $(VENV)/.installed-robots
 	rm -rf $(DEMO_DIR)/model-panda-closed-loop
 	$(PY) examples/closed_loop_panda.py $(DEMO_DIR)/model-panda-closed-loop panda 1.0

@@ -3,7 +3,7 @@
 Run from the repository root (needs the ``mujoco`` and, for the Panda, ``robots`` extras)::
 
     .venv/bin/python benchmarks/bench_closed_loop.py [--quick] [--arms 3dof,human,panda]
-        [--every 0.1] [--profile minimum_effort] [--origin reference]
+        [--every 0.1] [--profile minimum_effort] [--origin predictive]
 
 It pins numpy's thread pools to one thread and writes ``benchmarks/results/closed_loop.json``,
 ``closed_loop.md`` and the figure ``docs/figures/closed_loop_errors.png``. For each arm
@@ -13,8 +13,10 @@ MuJoCo's PD servos with the default gains:
 
 1. train the default amortised model on the closed form, then the servo-corrected model
    (:class:`rtla.rtm.ServoCorrectedRTM`, ``--profile``) from nominal MuJoCo roll-outs,
-   then its closed-loop segments (:meth:`ServoCorrectedRTM.fit_segments`, ``--origin``)
-   from segments simulated on perturbed arms (seed 1000: other arms than the test's);
+   then, for ``--origin reference`` or ``state``, its closed-loop segments
+   (:meth:`ServoCorrectedRTM.fit_segments`) from segments simulated on perturbed arms
+   (seed 1000: other arms than the test's); ``predictive`` (the default) learns nothing
+   more: it re-plans through the nominal simulator (:mod:`rtla.rollout.predictive`);
 2. execute the one-shot reaches open loop and re-planned every ``--every`` s, on the
    nominal arm and on perturbed ones (seed 7, every goal on its own arm); the nominal
    one-shot reaches also after 10 theta-space refinement updates in MuJoCo;
@@ -38,6 +40,7 @@ import numpy as np  # noqa: E402
 import rtla  # noqa: E402
 from _report import RESULTS, machine_description, write_report  # noqa: E402
 from rtla.evaluate_closed_loop import closed_loop_metrics  # noqa: E402
+from rtla.rollout.closed_loop import ORIGINS  # noqa: E402
 from rtla.rollout.mujoco import MujocoRollout  # noqa: E402
 from rtla.rtm import AmortisedRTM, ServoCorrectedRTM, refine  # noqa: E402
 from rtla.sampling import sample_goals  # noqa: E402
@@ -75,10 +78,11 @@ def benchmark_arm(label: str, arguments: argparse.Namespace, n_goals: int) -> di
     ).fit(nominal, seed=1)
     times["correction"] = time.perf_counter() - started
     started = time.perf_counter()
-    model.fit_segments(
-        training_arms, arguments.every, origin=arguments.origin, samples=arguments.samples // 2,
-        seed=2,
-    )  # fmt: skip
+    if arguments.origin != "predictive":
+        model.fit_segments(
+            training_arms, arguments.every, origin=arguments.origin,
+            samples=arguments.samples // 2, seed=2,
+        )  # fmt: skip
     times["segments"] = time.perf_counter() - started
     goals = sample_goals(arm, n_goals, np.random.default_rng(12345))
     starts = np.broadcast_to(arm.default_start(), (n_goals, arm.n_joints)).copy()
@@ -180,7 +184,8 @@ def markdown(report: dict) -> str:
         closed = arm["nominal_closed_loop"]
         refined = cell(arm["nominal_refined_10"]) if "nominal_refined_10" in arm else "-"
         lines.append(
-            f"| {arm['arm']} | {arm['duration_s']:g} s | {cell(arm['nominal_open_loop'])} "
+            f"| {arm['arm']} | {arm['duration_s']:g} s | {arm['profile']} "
+            f"| {arm['origin']}, {arm['replan_every_s']:g} s | {cell(arm['nominal_open_loop'])} "
             f"| {cell(closed)} | {refined} "
             f"| {cell(arm['perturbed_open_loop'])} | {cell(arm['perturbed_closed_loop'])} "
             f"| {t['base']:.0f} + {t['correction']:.0f} + {t['segments']:.0f} s "
@@ -211,7 +216,7 @@ def main() -> None:
     parser.add_argument("--arms", default="3dof,human,panda")
     parser.add_argument("--every", type=float, default=0.1)
     parser.add_argument("--profile", default="minimum_effort")
-    parser.add_argument("--origin", default="reference")
+    parser.add_argument("--origin", default="predictive", choices=ORIGINS)
     parser.add_argument("--refine", action="store_true", help="also 10 refinement updates")
     parser.add_argument("--base-steps", type=int, default=None, help="amortised steps")
     parser.add_argument("--samples", type=int, default=None, help="roll-outs per round")

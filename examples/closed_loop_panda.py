@@ -1,4 +1,4 @@
-"""Train a small servo-corrected reach task model with closed-loop segments, and save it.
+"""Train a small servo-corrected reach task model for closed-loop reaches, and save it.
 
 Usage (the ``mujoco`` extra, and ``robots`` for the Panda)::
 
@@ -6,10 +6,12 @@ Usage (the ``mujoco`` extra, and ``robots`` for the Panda)::
 
 Trains, in about a minute on two cores for the Panda at T = 1 s (small budgets: the
 figures of docs/dynamics.md need the full ones of ``benchmarks/bench_closed_loop.py``):
-the amortised model on the kinematic closed form, its servo correction from MuJoCo
-roll-outs (plans that end at rest), and the lag of closed-loop segments re-planned every
-0.1 s, learnt on perturbed arms. Then ``rtla predict OUT_DIR --goal ... --simulator mujoco
---perturb 1 --replan-every 0.1`` executes a reach in closed loop (``make demo`` does).
+the amortised model on the kinematic closed form and its servo correction from MuJoCo
+roll-outs (plans that end at rest). Closed-loop re-planning needs nothing more: it is
+predictive (``rtla.rollout.predictive``), identifying the executing arm from its measured
+motion. Then ``rtla predict OUT_DIR --goal ... --simulator mujoco --perturb 1
+--replan-every 0.1`` executes a reach in closed loop on a perturbed arm (``make demo``
+does).
 """
 
 from __future__ import annotations
@@ -39,14 +41,6 @@ def main(out: str, arm_spec: str = "panda", duration: float = 1.0, scale: float 
         profile="rest_to_rest",
     ).fit(MujocoRollout.for_arm(arm, basis), seed=1)
     print(f"servo lag learnt: {model.history[-1]}", flush=True)
-    model.fit_segments(
-        MujocoRollout.for_arm(arm, basis, perturbation=1000),
-        0.1,
-        rounds=1,
-        samples=max(20, int(300 * scale)),
-        seed=2,
-    )
-    print(f"closed-loop segments learnt: {model.segments.history[-1]}", flush=True)
     save_model(model, Path(out))
     print(f"saved to {out}", flush=True)
     return model

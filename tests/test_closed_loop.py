@@ -133,7 +133,7 @@ def test_a_servo_corrected_file_of_before_predicts_as_it_did():
     expected = np.load(OLD_SERVO / "expected_predictions.npz")
     model = load_model(OLD_SERVO / "planar_3dof")
     assert isinstance(model, ServoCorrectedRTM) and model.segments is None
-    assert model.profile == "minimum_effort" and model.replan_origin == "state"
+    assert model.profile == "minimum_effort" and model.replan_origin == "predictive"
     np.testing.assert_array_equal(
         model.predict(expected["goals"], expected["starts"]), expected["thetas"]
     )

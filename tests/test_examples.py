@@ -35,11 +35,10 @@ def test_reach_one_goal_example_reaches(tmp_path):
     assert any(tmp_path.glob("*.png"))
 
 
-def test_closed_loop_example_saves_a_model_that_replans(tmp_path):
+def test_closed_loop_example_saves_a_model_that_replans_predictively(tmp_path):
     from rtla.rtm import ServoCorrectedRTM, load_model
 
     load("closed_loop_panda").main(str(tmp_path / "model"), "planar:0.5,0.3,0.2", 0.5, 0.1)
     model = load_model(tmp_path / "model")
     assert isinstance(model, ServoCorrectedRTM) and model.profile == "rest_to_rest"
-    assert model.segments is not None and model.replan_origin == "reference"
-    assert model.segments.every == 0.1
+    assert model.segments is None and model.replan_origin == "predictive"

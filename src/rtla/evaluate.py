@@ -193,6 +193,7 @@ def _closed_loop_summary(
         "p95_distance_m": float(np.quantile(distance, 0.95)),
         "max_distance_m": float(np.max(distance)),
         "replan_every_s": first["replan_every_s"],
+        "replan_origin": first["replan_origin"],
         "replans": first["replans"],
         "time_per_goal_s": mean_of("time_per_goal_s"),
         "replan_time_per_goal_s": mean_of("replan_time_per_goal_s"),

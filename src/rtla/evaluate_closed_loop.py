@@ -40,10 +40,11 @@ def closed_loop_metrics(
         "p95_distance_m": float(np.quantile(distance, 0.95)),
         "max_distance_m": float(np.max(distance)),
         "replan_every_s": float(every),
+        "replan_origin": model.replan_origin,
         "replans": replans,
         "time_per_goal_s": elapsed / g,
         "replan_time_per_goal_s": float(sum(run.replan_seconds)) / (g * replans),
-        "single_replan_time_s": single_replan_time(model, run, goals, starts),
+        "single_replan_time_s": single_replan_time(model, run, goals, starts, rollout),
     }
     return metrics, distance, run
 
@@ -53,16 +54,32 @@ def single_replan_time(
     run: ClosedLoopRun,
     goals: np.ndarray,
     starts: np.ndarray,
+    rollout: Any = None,
     count: int = 50,
 ) -> float:
     """Median time (s) of one goal's re-plan at the run's first re-plan instant (as the
-    closed loop asks it: continuing the reference for a ``"reference"`` model)."""
+    closed loop asks it: continuing the reference for a ``"reference"`` model, through
+    the nominal simulator of ``rollout`` for a ``"predictive"`` one)."""
     k = run.replan_steps[0]
     remaining = float(run.t[-1] - run.t[k])
     targets = model.kinematic_target(goals[:count], starts[:count])
     now = run.references[k]
     continued = model.replan_origin == "reference"
     times = []
+    if model.replan_origin == "predictive":
+        from rtla.rollout.predictive import PredictiveReplanner
+
+        basis = rollout.basis
+        for i in range(min(count, len(goals))):
+            plan = basis.accelerations(model.predict(goals[i : i + 1], starts[i : i + 1]))[:, 1:]
+            replanner = PredictiveReplanner(
+                rollout.nominal(), targets[i : i + 1], starts[i : i + 1], plan
+            )
+            one = Reference(now.q[i : i + 1], now.qd[i : i + 1], now.accelerations[i : i + 1])
+            started = time.perf_counter()
+            replanner(run.q[i : i + 1, k], run.qd[i : i + 1, k], remaining, one)
+            times.append(time.perf_counter() - started)
+        return float(np.median(times))
     for i in range(min(count, len(goals))):
         reference = Reference(now.q[i], now.qd[i], now.accelerations[i]) if continued else None
         started = time.perf_counter()

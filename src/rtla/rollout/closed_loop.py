@@ -45,8 +45,10 @@ class Reference:
 #: ``(q_S, q'_S, remaining time, current reference) -> new reference`` (None: keep it).
 Planner = Callable[[np.ndarray, np.ndarray, float, Reference], Reference | None]
 #: How a re-plan's reference starts: at the reference's own state (the servos' tracking
-#: error is kept) or at the measured state (it restarts from zero).
-ORIGINS = ("reference", "state")
+#: error is kept) or at the measured state (it restarts from zero); "predictive": the
+#: reference continues and its end moves by what the nominal simulator predicts it
+#: misses (rtla.rollout.predictive).
+ORIGINS = ("predictive", "reference", "state")
 
 
 class ReplanningModel(Protocol):
@@ -144,17 +146,23 @@ def _initial_states(mujoco: Any, model: Any, starts: np.ndarray) -> np.ndarray:
 
 
 def simulate_plan(
-    rollout: Any, states: np.ndarray, plan_q: np.ndarray, plan_qd: np.ndarray
+    rollout: Any,
+    states: np.ndarray,
+    plan_q: np.ndarray,
+    plan_qd: np.ndarray,
+    models: list[Any] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Simulate reaches from MuJoCo full physics states ``(G, nstate)`` with the servo
     reference ``plan_q``, ``plan_qd`` ``(G, K + 1, N)`` on the grid (first row: now):
     the simulated angles and velocities at the K grid points after now, ``(G, K, N)``,
-    and the full states at the end. Reach ``i`` runs on the roll-out's arm ``i``."""
+    and the full states at the end. Reach ``i`` runs on the roll-out's arm ``i`` (or on
+    ``models[i]``, copies of the roll-out's model with other parameters)."""
     from rtla.rollout.mujoco import _mujoco
 
     mujoco, model, sub = _mujoco(), rollout.model, rollout.substeps
     n = plan_q.shape[-1]
-    models = model if rollout.perturbation is None else rollout.perturbed_models(len(states))
+    if models is None:
+        models = model if rollout.perturbation is None else rollout.perturbed_models(len(states))
     targets = (servo_targets(plan_q, sub), servo_targets(plan_qd, sub))
     control = np.ascontiguousarray(np.concatenate(targets, axis=-1))
     initial = np.ascontiguousarray(states)
@@ -246,13 +254,16 @@ def closed_loop_reaches(
     every: float,
     thetas: np.ndarray | None = None,
     origin: str | None = None,
+    predictive: Any = None,
 ) -> ClosedLoopRun:
     """A model's reaches of ``goals`` from ``starts`` in closed loop: its open-loop plan
-    (or ``thetas`` ``(G, B, N)``, e.g. refined ones) first, then
-    :meth:`~rtla.rtm.ReachTaskModel.replan` every ``every`` s towards the kinematic
-    target of the reach (the posture its open-loop plan aims at); ``origin`` (one of
-    :data:`ORIGINS`; default: the model's ``replan_origin``) says where each new
-    reference starts."""
+    (or ``thetas`` ``(G, B, N)``, e.g. refined ones) first, then a re-plan every
+    ``every`` s towards the kinematic target of the reach (the posture its open-loop
+    plan aims at). ``origin`` (one of :data:`ORIGINS`; default: the model's
+    ``replan_origin``) says how: ``"predictive"`` by
+    :class:`~rtla.rollout.predictive.PredictiveReplanner` on the roll-out's nominal
+    model (``predictive``: its :class:`~rtla.rollout.predictive.PredictiveSettings`),
+    the others by :meth:`~rtla.rtm.ReachTaskModel.replan`."""
     origin = model.replan_origin if origin is None else origin
     if origin not in ORIGINS:
         raise ConfigurationError(f"origin must be {' or '.join(ORIGINS)}, got {origin!r}")
@@ -262,6 +273,13 @@ def closed_loop_reaches(
         thetas = model.predict(goals, starts)
     accelerations = rollout.basis.accelerations(thetas)[:, 1:]
     targets = model.kinematic_target(goals, starts)
+    if origin == "predictive":
+        from rtla.rollout.predictive import PredictiveReplanner
+
+        replanner = PredictiveReplanner(
+            rollout.nominal(), targets, starts, accelerations, predictive
+        )
+        return execute_closed_loop(rollout, accelerations, starts, replanner, every)
 
     def planner(q: np.ndarray, qd: np.ndarray, remaining: float, now: Reference) -> Reference:
         if origin == "state":  # the reference restarts at the measured state, at rest in a

@@ -27,6 +27,7 @@ joint.
 
 from __future__ import annotations
 
+import copy
 import os
 from functools import cached_property
 from typing import Any, NamedTuple
@@ -307,6 +308,17 @@ class MujocoRollout:
         qvel = states[..., 1 + model.nq : 1 + model.nq + model.nv][..., :n]
         tau = applied_torque(model, sensors[..., :n], qvel, self.effort)
         return _Simulated(qpos, qvel, tau, feedforward, lead, starts)
+
+    def nominal(self) -> MujocoRollout:
+        """This roll-out on the nominal model: itself without a perturbation, else a
+        copy that shares the compiled model and differs only in having none."""
+        if self.perturbation is None:
+            return self
+        self.model  # noqa: B018 (compiled once, here, so that the copy shares it)
+        nominal = copy.copy(self)
+        nominal.perturbation = None
+        nominal._perturbed = {}
+        return nominal
 
     def perturbed_models(self, count: int) -> list[Any]:
         """The ``count`` perturbed models of the first ``count`` reaches of a call (the

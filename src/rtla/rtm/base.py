@@ -83,9 +83,11 @@ class ReachTaskModel(ABC):
     """
 
     kind: ClassVar[str] = ""
-    #: Where a closed-loop re-plan's servo reference starts (``"state"``: at the
-    #: measured state; ``"reference"``: it continues the reference being executed).
-    replan_origin: str = "state"
+    #: How a closed-loop re-plan corrects the reach (rtla.rollout.closed_loop.ORIGINS):
+    #: ``"predictive"`` continues the reference being executed and moves its end by the
+    #: miss the nominal simulator predicts; ``"state"`` restarts it at the measured state
+    #: (:meth:`replan`); ``"reference"`` continues it with a learnt offset.
+    replan_origin: str = "predictive"
 
     def __init__(self, arm: Arm, settings: ReachSettings | None = None) -> None:
         self.arm = arm

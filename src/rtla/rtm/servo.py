@@ -245,9 +245,9 @@ class ServoCorrectedRTM(ReachTaskModel):
 
     @property
     def replan_origin(self) -> str:  # type: ignore[override]
-        """Where a re-plan's reference starts: the learnt segments' origin (``"state"``
-        without them)."""
-        return "state" if self.segments is None else self.segments.origin
+        """How a closed-loop re-plan corrects the reach: the learnt segments' origin
+        (:meth:`fit_segments`), ``"predictive"`` without them."""
+        return "predictive" if self.segments is None else self.segments.origin
 
     def fit_segments(
         self,

@@ -1,0 +1,220 @@
+"""Predictive re-planning: the rest of a reach corrected through a simulator of the arm.
+
+A closed-loop re-plan at ``t_S`` knows the measured state ``(q_S, q'_S)`` of the arm, the
+servo reference being executed and the posture the reach must end at (the model's
+:meth:`~rtla.rtm.ReachTaskModel.kinematic_target`). :class:`PredictiveReplanner`
+continues that reference (so the servos' tracking error, which drives them, is kept)
+and moves its end by an offset ``Delta`` with a rest-to-rest segment
+(:func:`rtla.rollout.segments.segment_accelerations`). The offset comes from the arm's
+dynamics: the remaining movement is simulated from the measured state on the arm's
+MuJoCo model (every goal of the batch in one :func:`mujoco.rollout.rollout` call), and
+``Delta`` is moved by the predicted miss, ``Delta <- Delta + (target - q_T)``, for
+:attr:`PredictiveSettings.iterations` simulations.
+
+Which model? The arm that executes is never exactly the nominal one. Each re-plan first
+*identifies* it (:mod:`rtla.rollout.identification`): the factors on the nominal
+model's :attr:`PredictiveSettings.identify` parameters (servo gains by default) that
+make the simulated motion under the reference actually executed match the states
+measured at the re-plan instants of the last :attr:`PredictiveSettings.window_s`
+seconds, fitted for every reach of the batch at once and carried from one re-plan to
+the next. The prediction then runs on the identified arm. With ``identify=()`` it runs
+on the nominal model, and successive re-plans can only extrapolate how the nominal
+prediction drifts (:attr:`PredictiveSettings.drift`).
+
+On the nominal arm the prediction is the execution, so the closed loop is the open
+loop's quality or better and never compounds over successive re-plans: each one starts
+from what the previous ones did.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from rtla.errors import ConfigurationError
+from rtla.rollout.closed_loop import Reference, _initial_states, simulate_plan
+from rtla.rollout.identification import ArmParameters, ModelPool, identify
+from rtla.rollout.segments import integrate_segment, segment_accelerations
+
+
+@dataclass(frozen=True)
+class PredictiveSettings:
+    """Settings of :class:`PredictiveReplanner`.
+
+    Attributes
+    ----------
+    iterations
+        Simulations of the rest of the reach per re-plan (each moves the offset by the
+        predicted miss; 1 was within 0.1 mm of 3 on the human arm).
+    identify
+        Parameter groups of the executing arm estimated online
+        (:data:`rtla.rollout.identification.PARAMETER_GROUPS`); ``()``: predict on
+        the nominal model.
+    window_s
+        Seconds of measured motion (back from each re-plan) the identification fits.
+    identification_steps
+        Gauss-Newton steps per re-plan.
+    ridge
+        Weight of the pull of the estimates towards the nominal model.
+    drift
+        Without identification: the fraction of the drift of the predicted end
+        between the last two re-plans, extrapolated over the time left, that is
+        corrected in advance (0.5 was the best of 0, 0.5 and 1 on perturbed human arms
+        re-planned every 0.04 s).
+    """
+
+    iterations: int = 2
+    identify: tuple[str, ...] = ("gains",)
+    window_s: float = 0.4
+    identification_steps: int = 2
+    ridge: float = 1e-3
+    drift: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("iterations", "identification_steps"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigurationError(f"{name} must be an integer >= 1, got {value!r}")
+        if not 0.0 <= float(self.drift) <= 1.0:
+            raise ConfigurationError(f"drift must be in [0, 1], got {self.drift!r}")
+        if not float(self.window_s) > 0 or not float(self.ridge) > 0:
+            raise ConfigurationError(
+                f"window_s and ridge must be > 0, got {self.window_s!r} and {self.ridge!r}"
+            )
+
+
+def physics_states(rollout: Any, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """MuJoCo full physics states ``(G, nstate)`` of ``rollout``'s model with the arm at
+    angles ``q`` and velocities ``qd`` ``(G, N)`` (everything else at its default)."""
+    from rtla.rollout.mujoco import _mujoco
+
+    model = rollout.model
+    states = _initial_states(_mujoco(), model, q)
+    states[:, 1 + model.nq : 1 + model.nq + q.shape[1]] = qd
+    return states
+
+
+class PredictiveReplanner:
+    """A :data:`~rtla.rollout.closed_loop.Planner` that corrects the reference being
+    executed through a simulator of the arm, identified online (module docstring).
+
+    Parameters
+    ----------
+    predictor
+        The nominal :class:`~rtla.rollout.mujoco.MujocoRollout` (servo controller);
+        :meth:`MujocoRollout.nominal` of the executing roll-out.
+    targets
+        ``(G, N)`` the postures the reaches must end at.
+    starts, accelerations
+        ``(G, N)`` the starts (at rest) and ``(G, M, N)`` the open-loop reference
+        accelerations being executed before the first re-plan.
+    settings
+        See :class:`PredictiveSettings`.
+    """
+
+    def __init__(
+        self,
+        predictor: Any,
+        targets: np.ndarray,
+        starts: np.ndarray,
+        accelerations: np.ndarray,
+        settings: PredictiveSettings | None = None,
+    ) -> None:
+        if getattr(predictor, "perturbation", None) is not None:
+            raise ConfigurationError("the predictor must be the nominal model (no perturbation)")
+        self.predictor = predictor
+        self.targets = np.asarray(targets, dtype=float)
+        self.settings = settings if settings is not None else PredictiveSettings()
+        dt = predictor.basis.step
+        starts = np.asarray(starts, dtype=float)
+        #: The servo reference executed so far and planned from now, ``(G, M + 1, N)``.
+        self.reference_q, self.reference_qd = integrate_segment(
+            starts, np.zeros_like(starts), np.asarray(accelerations, dtype=float), dt
+        )
+        self._start_states = physics_states(predictor, starts, np.zeros_like(starts))
+        self._measured: dict[int, np.ndarray] = {}
+        self.parameters = ArmParameters(predictor.model, starts.shape[1], self.settings.identify)
+        #: The current estimate of every reach's log-factors ``(G, P)``.
+        self.log_factors = np.zeros((len(starts), self.parameters.count))
+        self._pool = ModelPool(self.parameters)
+        self._last_end: np.ndarray | None = None
+        self._last_remaining: float | None = None
+
+    def _simulate(
+        self, models: list[Any] | None, states: np.ndarray, plan_q: np.ndarray, plan_qd: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        q, qd, _ = simulate_plan(self.predictor, states, plan_q, plan_qd, models=models)
+        return q, qd
+
+    def _identify(self, step: int) -> None:
+        """Refit the log-factors to the measurements of the window before ``step``."""
+        window = round(self.settings.window_s / self.predictor.basis.step)
+        earlier = [k for k in self._measured if k <= step - window]
+        origin = max(earlier, default=0)
+        if origin == 0:
+            states = self._start_states
+        else:
+            measured = self._measured[origin]
+            states = physics_states(self.predictor, measured[:, 0], measured[:, 1])
+        steps = np.array([k for k in sorted(self._measured) if origin < k <= step])
+        data = np.stack([self._measured[k] for k in steps], axis=1)  # (G, m, 2, N)
+        self.log_factors = identify(
+            self._simulate,
+            self._pool,
+            self.log_factors,
+            states,
+            self.reference_q[:, origin : step + 1],
+            self.reference_qd[:, origin : step + 1],
+            steps - origin,
+            data,
+            iterations=self.settings.identification_steps,
+            ridge=self.settings.ridge,
+        )
+
+    def predicted_end(
+        self, states: np.ndarray, reference: Reference, accelerations: np.ndarray
+    ) -> np.ndarray:
+        """The predicted ``q(T)`` ``(G, N)`` from full states ``states`` under the
+        reference that starts at ``reference``'s state with ``accelerations`` (on the
+        identified arms, or the nominal one without identification)."""
+        dt = self.predictor.basis.step
+        plan_q, plan_qd = integrate_segment(reference.q, reference.qd, accelerations, dt)
+        models = self._pool.models(self.log_factors) if self.parameters.count else None
+        return self._simulate(models, states, plan_q, plan_qd)[0][:, -1]
+
+    def __call__(
+        self, q: np.ndarray, qd: np.ndarray, remaining: float, now: Reference
+    ) -> Reference:
+        """The new reference from the measured ``q``, ``qd`` ``(G, N)`` with ``remaining``
+        seconds left, continuing ``now`` (the reference being executed)."""
+        steps = now.accelerations.shape[1]
+        step = self.reference_q.shape[1] - 1 - steps
+        dt = self.predictor.basis.step
+        self._measured[step] = np.stack([q, qd], axis=1)
+        if self.parameters.count:
+            self._identify(step)
+        states = physics_states(self.predictor, q, qd)
+        rest = np.zeros_like(q)
+        offset = np.zeros_like(q)
+        plan = now.accelerations
+        drift = np.zeros_like(q)
+        for iteration in range(self.settings.iterations):
+            end = self.predicted_end(states, now, plan)
+            if iteration == 0 and self._last_end is not None and not self.parameters.count:
+                assert self._last_remaining is not None
+                rate = (end - self._last_end) / (self._last_remaining - remaining)
+                drift = self.settings.drift * rate * remaining
+            offset = offset + (self.targets - drift - end)
+            plan = now.accelerations + segment_accelerations(rest, rest, offset, steps, dt)
+        # what the new reference is predicted to reach (the offset moves the end nearly
+        # one to one): the next re-plan's prediction drifts from here
+        self._last_end = self.targets - drift
+        self._last_remaining = remaining
+        new_q, new_qd = integrate_segment(now.q, now.qd, plan, dt)
+        self.reference_q[:, step:], self.reference_qd[:, step:] = new_q, new_qd
+        return Reference(now.q, now.qd, plan)
+
+
+__all__ = ["PredictiveReplanner", "PredictiveSettings", "physics_states"]
