@@ -33,6 +33,26 @@ KINETIC_MATRICES = {
 }
 
 
+def columns(array: np.ndarray, lead: tuple[int, ...]) -> np.ndarray:
+    """``array`` ``(..., k)``, broadcastable to ``(*lead, k)``, as a view ``(k, ...)``
+    broadcastable to ``(k, *lead)`` (start and goal against a block's rows)."""
+    pad = len(lead) + 1 - array.ndim
+    aligned = array.reshape((1,) * pad + array.shape)
+    return aligned.transpose(-1, *range(aligned.ndim - 1))
+
+
+def _flat(thetas: np.ndarray, n_joints: int) -> tuple[np.ndarray, int, tuple[int, ...]]:
+    """``thetas`` ``(*lead, B, N)`` as ``(S, BN)`` rows without a copy when possible,
+    with its layout (0: theta as (B, N); 1: as (N, B), e.g. PI^BB's samples) and lead."""
+    lead = thetas.shape[:-2]
+    total = math.prod(lead)
+    swapped = thetas.swapaxes(-1, -2)
+    if swapped.flags.c_contiguous and not thetas.flags.c_contiguous:
+        # joint-major memory (e.g. PI^BB samples): use it as is, no copy
+        return swapped.reshape(total, thetas.shape[-2] * n_joints), 1, lead
+    return thetas.reshape(total, thetas.shape[-2] * n_joints), 0, lead
+
+
 def _joint_major(matrix: np.ndarray, n_basis: int, n_joints: int) -> np.ndarray:
     """Rows of a matrix over theta flattened as (B, N) reordered for theta as (N, B)."""
     reordered = matrix.reshape(n_basis, n_joints, -1).transpose(1, 0, 2)
@@ -159,49 +179,65 @@ class ClosedFormCost:
         of :data:`BLOCK` samples keep the temporaries in cache.
         """
         n, dim = self.n_joints, arm.dim
-        lead = thetas.shape[:-2]
-        total = math.prod(lead)
-        swapped = thetas.swapaxes(-1, -2)
-        if swapped.flags.c_contiguous and not thetas.flags.c_contiguous:
-            # joint-major memory (e.g. PI^BB samples): use it as is, no copy
-            flat = swapped.reshape(total, thetas.shape[-2] * n)
-            layout = 1
-        else:
-            flat = thetas.reshape(total, thetas.shape[-2] * n)
-            layout = 0
+        flat, layout, lead = _flat(thetas, n)
+        total = flat.shape[0]
         if total <= BLOCK:
             # One block (e.g. one PI^BB update): start and goal broadcast inside the
             # block's arithmetic instead of being copied out to one row per sample.
-            terms = self._block(arm, flat, layout, lead, start, goal, copy=components)
-            final_q, final_position, squared, comfort, acceleration = terms[:5]
-            limits, collision, rest = terms[5:]
-        else:
-            starts = np.broadcast_to(start, (*lead, n)).reshape(total, n)
-            goals = np.broadcast_to(goal, (*lead, dim)).reshape(total, dim)
-            final_q = np.empty((total, n))
-            final_position = np.empty((total, dim))
-            squared, comfort, acceleration = np.empty(total), np.empty(total), np.empty(total)
-            limits, collision, rest = np.zeros(total), np.zeros(total), np.zeros(total)
-            for first in range(0, total, BLOCK):
-                block = slice(first, min(first + BLOCK, total))
-                size = block.stop - block.start
-                terms = self._block(arm, flat[block], layout, (size,), starts[block], goals[block])
-                final_q[block], final_position[block] = terms[0], terms[1]
-                squared[block], comfort[block], acceleration[block] = terms[2:5]
-                for whole, part in zip((limits, collision, rest), terms[5:], strict=True):
-                    if part is not None:
-                        whole[block] = part
+            terms = self._block(
+                arm, flat, layout, lead, columns(start, lead), columns(goal, lead), components
+            )
+            return self._assemble(lead, n, dim, terms, components)
+        starts = np.broadcast_to(start, (*lead, n)).reshape(total, n)
+        goals = np.broadcast_to(goal, (*lead, dim)).reshape(total, dim)
+        final_q = np.empty((total, n))
+        final_position = np.empty((total, dim))
+        squared, comfort, acceleration = np.empty(total), np.empty(total), np.empty(total)
+        limits, collision, rest = np.zeros(total), np.zeros(total), np.zeros(total)
+        for first in range(0, total, BLOCK):
+            block = slice(first, min(first + BLOCK, total))
+            size = block.stop - block.start
+            terms = self._block(arm, flat[block], layout, (size,), starts[block].T, goals[block].T)
+            final_q[block], final_position[block] = terms[0], terms[1]
+            squared[block], comfort[block], acceleration[block] = terms[2:5]
+            for whole, part in zip((limits, collision, rest), terms[5:], strict=True):
+                if part is not None:
+                    whole[block] = part
+        terms = (final_q, final_position, squared, comfort, acceleration, limits, collision, rest)
+        return self._assemble(lead, n, dim, terms, components)
+
+    def evaluate_columns(
+        self, arm: Arm, thetas: np.ndarray, start: np.ndarray, goal: np.ndarray
+    ) -> dict[str, np.ndarray]:
+        """:meth:`evaluate` with ``components=False`` of at most :data:`BLOCK` thetas
+        ``(*lead, B, N)``, with ``start`` and ``goal`` given as :func:`columns`
+        (broadcastable to ``(N, *lead)`` and ``(p, *lead)``): what :func:`rtla.solve`
+        calls every update, its columns built once (the same values as
+        :meth:`evaluate`)."""
+        flat, layout, lead = _flat(thetas, self.n_joints)
+        terms = self._block(arm, flat, layout, lead, start, goal, False)
+        return self._assemble(lead, self.n_joints, arm.dim, terms, False)
+
+    def _assemble(
+        self, lead: tuple[int, ...], n: int, dim: int, terms: tuple[Any, ...], components: bool
+    ) -> dict[str, np.ndarray]:
+        """The cost terms of :meth:`evaluate` from the raw terms of :meth:`_block`."""
+        final_q, final_position, squared, comfort, acceleration, limits, collision, rest = terms
         weights = self.weights
-        comfort *= weights.comfort_weight
+        if weights.comfort_weight != 1.0:  # x * 1.0 is x
+            comfort *= weights.comfort_weight
         reach = weights.reach_weight * squared
-        total_cost = reach + comfort + acceleration
         if not components and limits is None and collision is None and rest is None:
+            reach += comfort  # in place: reach is not returned
+            reach += acceleration
             return {
-                "cost": total_cost.reshape(lead) if lead else total_cost[0],
+                "cost": reach.reshape(lead) if lead else reach[0],
                 "distance": np.sqrt(squared).reshape(lead) if lead else np.sqrt(squared[0]),
                 "final_configuration": final_q.reshape(*lead, n),
                 "final_position": final_position.reshape(*lead, dim),
             }
+        total_cost = reach + comfort + acceleration
+        total = total_cost.shape[0]
         if limits is None and collision is None:
             limits = np.zeros(total)  # no limit term: adding it would add exact zeros
         else:
@@ -239,10 +275,11 @@ class ClosedFormCost:
         copy: bool = True,
     ) -> tuple[Any, ...]:
         """The raw terms of one block of ``b`` samples ``flat`` ``(b, BN)`` (samples of
-        shape ``lead``; ``start`` and ``goal`` broadcast to ``(*lead, n)`` and
-        ``(*lead, p)``): final configurations ``(b, n)`` and positions ``(b, p)``, the
-        squared distances, the comfort angle, the acceleration cost, the limit terms
-        without k_L (``None`` without limits) and the rest term (``None`` without it)."""
+        shape ``lead``; ``start`` and ``goal`` as :func:`columns`, broadcastable to
+        ``(n, *lead)`` and ``(p, *lead)``): final configurations ``(b, n)`` and
+        positions ``(b, p)``, the squared distances, the comfort angle, the
+        acceleration cost, the limit terms without k_L (``None`` without limits) and
+        the rest term (``None`` without it)."""
         n, size = self.n_joints, flat.shape[0]
         fused = self.matrix_joint_major if layout else self.matrix
         rows = fused.T @ flat.T  # (n + BN [+ n], b)
@@ -253,23 +290,21 @@ class ClosedFormCost:
         else:
             accelerations = rows[n:]
         np.square(accelerations, out=accelerations)
-        acceleration = accelerations.sum(axis=0)
+        acceleration = np.add.reduce(accelerations, axis=0)
         q_rows = rows[:n]
         q_by_sample = q_rows.reshape(n, *lead)  # a view: q_rows is contiguous
-        pad = len(lead) + 1 - start.ndim  # align start's batch axes with the samples'
-        aligned = start.reshape((1,) * pad + start.shape)
-        q_by_sample += aligned.transpose(-1, *range(aligned.ndim - 1))  # (n, *batch)
+        q_by_sample += start
         final_q = q_rows.T.copy() if copy else q_rows.T
-        comfort = np.abs(q_rows).max(axis=0)
+        comfort = np.maximum.reduce(np.abs(q_rows), axis=0)
         limits = collision = None
         if self.position_limits is not None or self.kinetic_bounds or self.path_cost is not None:
-            starts = np.broadcast_to(start, (*lead, n)).reshape(size, n)
-            limits, collision = self._path_terms(flat, layout, starts)
+            start_rows = np.broadcast_to(start, (n, *lead)).reshape(n, size)
+            limits, collision = self._path_terms(flat, layout, start_rows)
         position_rows = arm.forward_columns(q_rows)  # (p, b)
         final_position = position_rows.T.copy() if copy else position_rows.T
-        squared = (position_rows[0].reshape(lead) - goal[..., 0]) ** 2
-        for axis in range(1, arm.dim):
-            squared += (position_rows[axis].reshape(lead) - goal[..., axis]) ** 2
+        # the rows of (p - goal)^2 summed one after the other (x, then y, then z)
+        difference = position_rows.reshape(arm.dim, *lead) - goal
+        squared = np.add.reduce(np.square(difference, out=difference), axis=0)
         return (
             final_q,
             final_position,
@@ -282,15 +317,16 @@ class ClosedFormCost:
         )
 
     def _path_terms(
-        self, flat: np.ndarray, layout: int, starts: np.ndarray
+        self, flat: np.ndarray, layout: int, start_rows: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """The position- and kinetic-limit terms (without k_L) and the collision term
-        (``None`` without one) along the whole movement of one block, each ``(b,)``."""
+        (``None`` without one) along the whole movement of one block, each ``(b,)``;
+        ``start_rows`` ``(n, b)``."""
         n, size = self.n_joints, flat.shape[0]
         limits = np.zeros(size)
         limit_matrix = self.position_matrix_joint_major if layout else self.position_matrix
         if limit_matrix is not None:
-            limits = self._limit_rows(limit_matrix, flat, starts)
+            limits = self._limit_rows(limit_matrix, flat, start_rows)
         for kind, matrices in self.kinetic_matrices.items():
             bound = self.kinetic_bounds[kind]
             values = (matrices[layout].T @ flat.T).reshape(-1, n, size)
@@ -302,16 +338,18 @@ class ClosedFormCost:
             theta_rows = flat.reshape(-1, self.n_basis, n)
             if layout == 1:
                 theta_rows = flat.reshape(-1, n, self.n_basis).swapaxes(1, 2)
-            path = np.einsum("kb,sbn->skn", positions, theta_rows) + starts[:, None]
+            path = np.einsum("kb,sbn->skn", positions, theta_rows) + start_rows.T[:, None]
             return limits, self.path_cost(path)
         return limits, None
 
-    def _limit_rows(self, matrix: np.ndarray, flat: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    def _limit_rows(
+        self, matrix: np.ndarray, flat: np.ndarray, start_rows: np.ndarray
+    ) -> np.ndarray:
         """``sum_n v_n^2`` (no k_L) for one block of samples, ``(b,)``."""
         n = self.n_joints
         assert self.position_limits is not None
         q = (matrix.T @ flat.T).reshape(-1, n, flat.shape[0])  # (M, N, b)
-        q += starts.T[None]
+        q += start_rows[None]
         beyond = np.maximum(
             q.max(axis=0) - self.position_limits[:, 1:2],
             self.position_limits[:, 0:1] - q.min(axis=0),

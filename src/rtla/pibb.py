@@ -24,6 +24,7 @@ its B x B block.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -38,12 +39,19 @@ def cost_weights(costs: np.ndarray, eliteness: float) -> np.ndarray:
     Costs are normalised to ``[0, 1]`` per row; ``w = exp(-h c)``. A row of equal
     costs gets equal weights.
     """
-    # the ufuncs' own reductions: the same sums as ndarray.min/max/sum, less call overhead
+    # the ufuncs' own reductions: the same sums as ndarray.min/max/sum, less call
+    # overhead; in place on one temporary (this runs every update)
     low = np.minimum.reduce(costs, axis=-1, keepdims=True)
-    span = np.maximum.reduce(costs, axis=-1, keepdims=True) - low
-    normalised = np.divide(costs - low, span, out=np.zeros(costs.shape), where=span > 0)
-    weights = np.exp(-eliteness * normalised)
-    return weights / np.add.reduce(weights, axis=-1, keepdims=True)
+    span = np.maximum.reduce(costs, axis=-1, keepdims=True)
+    span -= low
+    weights = np.subtract(costs, low, dtype=float)
+    # a row of equal costs is all zeros here: divided by 1 instead of 0, it stays 0
+    span += span == 0
+    weights /= span
+    weights *= -eliteness
+    np.exp(weights, out=weights)
+    weights /= np.add.reduce(weights, axis=-1, keepdims=True)
+    return weights
 
 
 class PIBB:
@@ -148,7 +156,7 @@ class PIBB:
         """Largest eigenvalue of each joint's B x B covariance block, ``(G, N)``
         (``(N,)`` for a single task)."""
         if self._diagonal:
-            magnitude = self._covariance.max(axis=-1)
+            magnitude = np.maximum.reduce(self._covariance, axis=-1)
         elif self.settings.structure == "per_joint":
             magnitude = self._eigenvalues.max(axis=-1)
         else:
@@ -175,6 +183,13 @@ class PIBB:
         ratio = s.final_min_eigenvalue / s.min_eigenvalue
         return (s.min_eigenvalue * ratio**fraction)[:, None, None]
 
+    def _updates_after(self, where: Any) -> np.ndarray | None:
+        """The update counts of tasks ``where`` after this update, for :meth:`_floor`
+        (``None`` when the floor does not depend on them)."""
+        if self.settings.final_min_eigenvalue is None:
+            return None
+        return self.updates_done[where] + 1
+
     def _set_covariance(
         self, covariance: np.ndarray, index: Any = slice(None), updates: np.ndarray | None = None
     ) -> None:
@@ -182,11 +197,13 @@ class PIBB:
         floor = self._floor(updates)
         if self._diagonal:
             largest = np.maximum.reduce(covariance, axis=-1, keepdims=True)
-            top = np.minimum(largest, s.max_eigenvalue)
-            low = np.maximum(floor, s.min_relative_eigenvalue * top)
+            low = np.minimum(largest, s.max_eigenvalue, out=largest)  # the top, then
+            low *= s.min_relative_eigenvalue
+            np.maximum(low, floor, out=low)
             # = np.clip(covariance, low, max_eigenvalue) for finite values, without its
             # wrappers (this runs every update)
-            bounded = np.minimum(np.maximum(covariance, low), s.max_eigenvalue)
+            bounded = np.maximum(covariance, low)
+            np.minimum(bounded, s.max_eigenvalue, out=bounded)
             if isinstance(index, slice):
                 self._covariance = bounded
                 self._factor = np.sqrt(bounded)
@@ -252,7 +269,9 @@ class PIBB:
         index, offsets = self._pending
         self._pending = None
         costs = np.asarray(costs, dtype=float).reshape(index.size, self.settings.rollouts)
-        if not np.isfinite(costs).all():
+        # a finite sum has finite terms (NaN and inf propagate); only an overflowing sum
+        # of finite costs needs the elementwise test
+        if not math.isfinite(np.add.reduce(costs, axis=None)) and not np.isfinite(costs).all():
             raise ValueError("costs must be finite")
         if keep is not None:
             keep = np.asarray(keep, dtype=bool)
@@ -263,19 +282,26 @@ class PIBB:
         # Every task asked and kept: a slice, so no fancy-indexed copy of mean/covariance.
         where = slice(None) if index.size == self.n_tasks else index
         weights = cost_weights(costs, self.settings.eliteness)
-        self._mean[where] += np.einsum("gk,gkqi->gqi", weights, offsets)
+        step = np.einsum("gk,gkqi->gqi", weights, offsets)
+        if isinstance(where, slice):  # in place, without writing the view back
+            self._mean += step
+        else:
+            self._mean[where] += step
         mode = self.settings.covariance
         if mode == "adapt":
             if self._diagonal:
                 updated = np.einsum("gk,gkqi->gqi", weights, offsets**2)
             else:
                 updated = np.einsum("gk,gkqi,gkqj->gqij", weights, offsets, offsets)
-            self._set_covariance(updated, where, self.updates_done[where] + 1)
+            self._set_covariance(updated, where, self._updates_after(where))
         elif mode == "decay":
             self._set_covariance(
-                self._covariance[where] * self.settings.decay, where, self.updates_done[where] + 1
+                self._covariance[where] * self.settings.decay, where, self._updates_after(where)
             )
-        self.updates_done[where] += 1
+        if isinstance(where, slice):
+            self.updates_done += 1
+        else:
+            self.updates_done[where] += 1
 
     def stop(self, mask: np.ndarray) -> None:
         """Deactivate tasks (boolean mask or indices over all G tasks)."""

@@ -160,7 +160,7 @@ def solve(
         "exploration": np.full((records, n_tasks, n), np.nan),
         "rollouts": np.full((records, n_tasks), np.nan),
     }
-    rollouts = np.zeros(n_tasks)
+    spent = 0  # roll-outs of each running task so far (all running tasks share it)
     last_record = np.zeros(n_tasks, dtype=int)
     final = {
         "cost": np.zeros(n_tasks),
@@ -173,6 +173,7 @@ def solve(
 
     sub, running = batch, n_tasks  # the running tasks' view, rebuilt when one stops
     every = np.arange(n_tasks)
+    evaluators: dict[int, Callable[[np.ndarray], dict[str, np.ndarray]]] = {}
     for update in range(records):
         if running == n_tasks:
             index: Any = every
@@ -182,34 +183,39 @@ def solve(
             if index.size == 0:
                 break
             if index.size != sub.task_shape[0]:
-                sub = batch.subset(index)
-        exploration = optimiser.exploration()[where]
+                sub, evaluators = batch.subset(index), {}
+        exploration = optimiser.exploration()
         if update < settings.updates:
-            samples = optimiser.ask()
-            evaluated = samples
+            evaluated = optimiser.ask()
             if not settings.include_mean:
                 mean = optimiser.task_means(where)[:, None]
-                evaluated = np.concatenate([mean, samples], axis=1)
-            outcome = sub.evaluate_brief(evaluated)
-            mean_cost, mean_distance = outcome["cost"][:, 0], outcome["distance"][:, 0]
-            rollouts[where] += evaluated.shape[1]
+                evaluated = np.concatenate([mean, evaluated], axis=1)
         else:
-            outcome = sub.evaluate_brief(optimiser.task_means(where)[:, None])
-            mean_cost, mean_distance = outcome["cost"][:, 0], outcome["distance"][:, 0]
-            rollouts[where] += 1
+            evaluated = optimiser.task_means(where)[:, None]
+        samples = evaluated.shape[1]
+        if samples not in evaluators:  # start and goal laid out once per set of tasks
+            evaluators[samples] = sub.brief_evaluator((samples,))
+        outcome = evaluators[samples](evaluated)
+        mean_cost, mean_distance = outcome["cost"][:, 0], outcome["distance"][:, 0]
+        spent += samples
         history["cost"][update, where] = mean_cost
         history["distance_m"][update, where] = mean_distance
-        history["exploration"][update, where] = exploration
-        history["rollouts"][update, where] = rollouts[where]
+        history["exploration"][update, where] = exploration[where]
+        history["rollouts"][update, where] = spent
         last_record[where] = update
 
-        finished = (np.ones if update >= settings.updates else np.zeros)(index.size, dtype=bool)
-        if settings.stop_on_success:
-            finished |= mean_distance < task.radius
+        finished: Any = None  # nothing can finish: no mask to build and test
+        if update >= settings.updates:
+            finished = np.ones(index.size, dtype=bool)
+        elif settings.stop_on_success:
+            finished = mean_distance < task.radius
         if plateau and update >= plateau:
             before = history["cost"][update - plateau, where]
-            finished |= (before - mean_cost) <= settings.plateau_tolerance * np.abs(before)
-        if finished.any():
+            stalled = (before - mean_cost) <= settings.plateau_tolerance * np.abs(before)
+            finished = stalled if finished is None else finished | stalled
+        if finished is not None and not finished.any():
+            finished = None
+        if finished is not None:
             done = index[finished]
             theta_out[done] = optimiser.task_means(done)
             final["cost"][done] = mean_cost[finished]
@@ -221,7 +227,7 @@ def solve(
         if update < settings.updates:
             optimiser.tell(
                 outcome["cost"][:, 1:] if not settings.include_mean else outcome["cost"],
-                keep=~finished,
+                keep=None if finished is None else ~finished,
             )
         if progress is not None:
             progress(update, running)

@@ -17,7 +17,7 @@ import numpy as np
 
 from rtla._validate import finite_array
 from rtla.arms.base import Arm
-from rtla.closed_form_cost import ClosedFormCost
+from rtla.closed_form_cost import BLOCK, ClosedFormCost, columns
 from rtla.cost import (
     acceleration_cost,
     comfort_cost,
@@ -297,6 +297,34 @@ class ReachTask:
         thetas = self._check_thetas(thetas)
         start, goal = self._expand(self.start, thetas), self._expand(self.goal, thetas)
         return self.closed_form.evaluate(self.arm, thetas, start, goal, components=False)
+
+    def brief_evaluator(
+        self, sample_shape: tuple[int, ...]
+    ) -> Callable[[np.ndarray], dict[str, np.ndarray]]:
+        """:meth:`evaluate_brief` for thetas of shape ``(*task_shape, *sample_shape, B,
+        N)`` only, with start and goal laid out once for every call (what
+        :func:`rtla.solve` calls every update); the same values."""
+        lead = (*self.task_shape, *sample_shape)
+        closed_form = self.closed_form
+        if (
+            closed_form is None
+            or type(self).evaluate is not ReachTask.evaluate
+            or int(np.prod(lead)) > BLOCK
+        ):
+            return self.evaluate_brief
+        ones = (1,) * len(sample_shape)
+        start, goal = (
+            columns(a.reshape(*a.shape[:-1], *ones, a.shape[-1]) if a.ndim > 1 else a, lead)
+            for a in (self.start, self.goal)
+        )
+        arm, shape = self.arm, (*lead, *self.theta_shape)
+
+        def evaluate(thetas: np.ndarray) -> dict[str, np.ndarray]:
+            if thetas.shape != shape:
+                raise ConfigurationError(f"thetas must have shape {shape}, got {thetas.shape}")
+            return closed_form.evaluate_columns(arm, thetas, start, goal)
+
+        return evaluate
 
     def _trajectory_limit_cost(self, trajectory: Trajectory, thetas: np.ndarray) -> np.ndarray:
         """The limit terms from a trajectory (the simulated velocities and accelerations,
