@@ -119,13 +119,15 @@ def minimal_pibb(task: rtla.ReachTask, seed: int, updates: int = UPDATES) -> np.
     return mean.T
 
 
-def minimal_pibb_inline(arm: rtla.PlanarArm, goal: np.ndarray, seed: int) -> np.ndarray:
-    """The yardstick with its own closed-form cost of a planar arm (no rtla call in the
-    loop): the matrix of rtla's closed form is taken once, then everything is inline."""
-    task = make_task(arm, goal)
+def minimal_pibb_inline(task: rtla.ReachTask, seed: int) -> np.ndarray:
+    """The yardstick with its own closed-form cost of a planar arm from zeros (no rtla
+    call in the loop): the matrix of the (prepared) task's closed form is read, then
+    everything is inline. Like ``rtla.solve(task)`` it is given the prepared task, so
+    neither timing includes building the task's matrices."""
     b, n = task.theta_shape
     matrix = task.closed_form.matrix_joint_major  # theta as (N, B) -> [q(T) - q0, accel.]
-    lengths, reach_w, comfort_w = arm.link_lengths, task.weights.reach_weight, 1.0
+    goal, lengths = task.goal, task.arm.link_lengths
+    reach_w, comfort_w = task.weights.reach_weight, task.weights.comfort_weight
     rng = np.random.default_rng(seed)
     mean, variance = np.zeros(n * b), np.full(n * b, 2.0)
     for _ in range(UPDATES):

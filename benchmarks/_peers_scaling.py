@@ -70,7 +70,7 @@ def solve_overhead(n_goals: int, repeats: int) -> dict:
     methods = {
         "rtla.solve": lambda i: rtla.solve(tasks[i], seed=i),
         "minimal PI^BB on task.cost": lambda i: minimal_pibb(tasks[i], seed=i),
-        "minimal PI^BB, inline cost": lambda i: minimal_pibb_inline(arm, goals[i], seed=i),
+        "minimal PI^BB, inline cost": lambda i: minimal_pibb_inline(tasks[i], seed=i),
     }
     for method in methods.values():
         method(0)
@@ -88,7 +88,7 @@ def solve_overhead(n_goals: int, repeats: int) -> dict:
         ),
         "minimal PI^BB, inline cost": float(
             np.mean(
-                [t.success(minimal_pibb_inline(arm, goals[i], seed=i)) for i, t in enumerate(tasks)]
+                [t.success(minimal_pibb_inline(t, seed=i)) for i, t in enumerate(tasks)]
             )
         ),
     }

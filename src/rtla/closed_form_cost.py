@@ -206,17 +206,47 @@ class ClosedFormCost:
         terms = (final_q, final_position, squared, comfort, acceleration, limits, collision, rest)
         return self._assemble(lead, n, dim, terms, components)
 
-    def evaluate_columns(
-        self, arm: Arm, thetas: np.ndarray, start: np.ndarray, goal: np.ndarray
+    def evaluate_rows(
+        self, arm: Arm, thetas: np.ndarray, start: np.ndarray | None, goal: np.ndarray
     ) -> dict[str, np.ndarray]:
         """:meth:`evaluate` with ``components=False`` of at most :data:`BLOCK` thetas
-        ``(*lead, B, N)``, with ``start`` and ``goal`` given as :func:`columns`
-        (broadcastable to ``(N, *lead)`` and ``(p, *lead)``): what :func:`rtla.solve`
-        calls every update, its columns built once (the same values as
-        :meth:`evaluate`)."""
+        ``(*lead, B, N)``, with ``start`` and ``goal`` given as rows ``(N, S)`` and
+        ``(p, S)``, one column per theta (``start=None``: all zeros): what
+        :func:`rtla.solve` calls every update, its rows laid out once (the same values
+        as :meth:`evaluate`)."""
         flat, layout, lead = _flat(thetas, self.n_joints)
-        terms = self._block(arm, flat, layout, lead, start, goal, False)
-        return self._assemble(lead, self.n_joints, arm.dim, terms, False)
+        n, weights = self.n_joints, self.weights
+        if (
+            not lead
+            or self.position_limits is not None
+            or self.kinetic_bounds
+            or self.path_cost is not None
+            or weights.rest_weight > 0
+        ):
+            terms = self._block(arm, flat, layout, (flat.shape[0],), start, goal, False)
+            return self._assemble(lead, n, arm.dim, terms, False)
+        # _block and _assemble of reach, comfort and accelerations alone, straight through
+        rows = (self.matrix_joint_major if layout else self.matrix).T @ flat.T
+        accelerations = rows[n:]
+        np.square(accelerations, out=accelerations)
+        q_rows = rows[:n]
+        if start is not None:
+            q_rows += start
+        comfort = np.maximum.reduce(np.abs(q_rows), axis=0)
+        if weights.comfort_weight != 1.0:  # x * 1.0 is x
+            comfort *= weights.comfort_weight
+        position_rows = arm.forward_columns(q_rows)  # (p, b)
+        difference = position_rows - goal
+        squared = np.add.reduce(np.square(difference, out=difference), axis=0)
+        cost = weights.reach_weight * squared
+        cost += comfort
+        cost += np.add.reduce(accelerations, axis=0)
+        return {
+            "cost": cost.reshape(lead),
+            "distance": np.sqrt(squared).reshape(lead),
+            "final_configuration": q_rows.T.reshape(*lead, n),
+            "final_position": position_rows.T.reshape(*lead, arm.dim),
+        }
 
     def _assemble(
         self, lead: tuple[int, ...], n: int, dim: int, terms: tuple[Any, ...], components: bool
@@ -270,16 +300,16 @@ class ClosedFormCost:
         flat: np.ndarray,
         layout: int,
         lead: tuple[int, ...],
-        start: np.ndarray,
+        start: np.ndarray | None,
         goal: np.ndarray,
         copy: bool = True,
     ) -> tuple[Any, ...]:
         """The raw terms of one block of ``b`` samples ``flat`` ``(b, BN)`` (samples of
         shape ``lead``; ``start`` and ``goal`` as :func:`columns`, broadcastable to
-        ``(n, *lead)`` and ``(p, *lead)``): final configurations ``(b, n)`` and
-        positions ``(b, p)``, the squared distances, the comfort angle, the
-        acceleration cost, the limit terms without k_L (``None`` without limits) and
-        the rest term (``None`` without it)."""
+        ``(n, *lead)`` and ``(p, *lead)``, ``start=None`` for zeros): final
+        configurations ``(b, n)`` and positions ``(b, p)``, the squared distances, the
+        comfort angle, the acceleration cost, the limit terms without k_L (``None``
+        without limits) and the rest term (``None`` without it)."""
         n, size = self.n_joints, flat.shape[0]
         fused = self.matrix_joint_major if layout else self.matrix
         rows = fused.T @ flat.T  # (n + BN [+ n], b)
@@ -292,23 +322,26 @@ class ClosedFormCost:
         np.square(accelerations, out=accelerations)
         acceleration = np.add.reduce(accelerations, axis=0)
         q_rows = rows[:n]
-        q_by_sample = q_rows.reshape(n, *lead)  # a view: q_rows is contiguous
-        q_by_sample += start
+        flat_lead = len(lead) == 1  # one sample axis: rows as they are, no reshapes
+        if start is not None:  # None: a start of zeros, nothing to add
+            q_by_sample = q_rows if flat_lead else q_rows.reshape(n, *lead)  # a view
+            q_by_sample += start
         final_q = q_rows.T.copy() if copy else q_rows.T
         comfort = np.maximum.reduce(np.abs(q_rows), axis=0)
         limits = collision = None
         if self.position_limits is not None or self.kinetic_bounds or self.path_cost is not None:
-            start_rows = np.broadcast_to(start, (n, *lead)).reshape(n, size)
+            start_rows = np.broadcast_to(0.0 if start is None else start, (n, *lead))
+            start_rows = start_rows.reshape(n, size)
             limits, collision = self._path_terms(flat, layout, start_rows)
         position_rows = arm.forward_columns(q_rows)  # (p, b)
         final_position = position_rows.T.copy() if copy else position_rows.T
         # the rows of (p - goal)^2 summed one after the other (x, then y, then z)
-        difference = position_rows.reshape(arm.dim, *lead) - goal
+        difference = (position_rows if flat_lead else position_rows.reshape(arm.dim, *lead)) - goal
         squared = np.add.reduce(np.square(difference, out=difference), axis=0)
         return (
             final_q,
             final_position,
-            squared.reshape(size),
+            squared if flat_lead else squared.reshape(size),
             comfort,
             acceleration,
             limits,

@@ -45,9 +45,8 @@ def cost_weights(costs: np.ndarray, eliteness: float) -> np.ndarray:
     span = np.maximum.reduce(costs, axis=-1, keepdims=True)
     span -= low
     weights = np.subtract(costs, low, dtype=float)
-    # a row of equal costs is all zeros here: divided by 1 instead of 0, it stays 0
-    span += span == 0
-    weights /= span
+    # a row of equal costs is all zeros here, and stays so
+    np.divide(weights, span, out=weights, where=span > 0)
     weights *= -eliteness
     np.exp(weights, out=weights)
     weights /= np.add.reduce(weights, axis=-1, keepdims=True)
@@ -124,11 +123,15 @@ class PIBB:
         self._set_covariance(np.asarray(covariance, dtype=float))
         self.updates_done = np.zeros(self.n_tasks, dtype=int)
         self.active = np.ones(self.n_tasks, dtype=bool)
-        self._pending: tuple[np.ndarray, np.ndarray] | None = None
+        # (task index, offsets, and for a diagonal covariance the (2, ...) buffer of the
+        # offsets and their squares, which tell() weights in one pass)
+        self._pending: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None = None
 
     # ------------------------------------------------------------------ views
     def _to_theta(self, internal: np.ndarray) -> np.ndarray:
         """(..., groups, size) -> (..., B, N)."""
+        if self._groups == self.n_joints:  # (..., N, B) already
+            return internal.swapaxes(-1, -2)
         lead = internal.shape[:-2]
         return internal.reshape(*lead, self.n_joints, self.n_basis).swapaxes(-1, -2)
 
@@ -181,7 +184,8 @@ class PIBB:
             return 0.0
         fraction = np.minimum(np.asarray(updates, dtype=float) / s.updates, 1.0)
         ratio = s.final_min_eigenvalue / s.min_eigenvalue
-        return (s.min_eigenvalue * ratio**fraction)[:, None, None]
+        floor = np.minimum(s.min_eigenvalue * ratio**fraction, s.max_eigenvalue)
+        return floor[:, None, None]
 
     def _updates_after(self, where: Any) -> np.ndarray | None:
         """The update counts of tasks ``where`` after this update, for :meth:`_floor`
@@ -196,14 +200,14 @@ class PIBB:
         s = self.settings
         floor = self._floor(updates)
         if self._diagonal:
-            largest = np.maximum.reduce(covariance, axis=-1, keepdims=True)
-            low = np.minimum(largest, s.max_eigenvalue, out=largest)  # the top, then
+            # = np.clip(covariance, low, max_eigenvalue) without its wrappers (this runs
+            # every update): the ceiling first, so that a block's largest value is its
+            # top eigenvalue; then the floor, which is <= the ceiling
+            bounded = np.minimum(covariance, s.max_eigenvalue)
+            low = np.maximum.reduce(bounded, axis=-1, keepdims=True)
             low *= s.min_relative_eigenvalue
             np.maximum(low, floor, out=low)
-            # = np.clip(covariance, low, max_eigenvalue) for finite values, without its
-            # wrappers (this runs every update)
-            bounded = np.maximum(covariance, low)
-            np.minimum(bounded, s.max_eigenvalue, out=bounded)
+            np.maximum(bounded, low, out=bounded)
             if isinstance(index, slice):
                 self._covariance = bounded
                 self._factor = np.sqrt(bounded)
@@ -240,16 +244,18 @@ class PIBB:
         every = index.size == self.n_tasks  # no fancy-indexed copies then
         factor = self._factor if every else self._factor[index]
         mean = self._mean if every else self._mean[index]
-        noise = self.rng.standard_normal((index.size, k, self._groups, self._size))
+        shape = (index.size, k, self._groups, self._size)
+        pair = None
         if self._diagonal:
-            noise *= factor[:, None]
-            offsets = noise
+            pair = np.empty((2, *shape))  # the offsets, then room for their squares
+            offsets = self.rng.standard_normal(shape, out=pair[0])
+            offsets *= factor[:, None]
         else:
-            offsets = np.einsum("gqij,gkqj->gkqi", factor, noise)
+            offsets = np.einsum("gqij,gkqj->gkqi", factor, self.rng.standard_normal(shape))
         if self.settings.include_mean:
             offsets[:, 0] = 0.0
         samples = mean[:, None] + offsets
-        self._pending = (index, offsets)
+        self._pending = (index, offsets, pair)
         thetas = self._to_theta(samples)
         return thetas[0] if self.single else thetas
 
@@ -266,7 +272,7 @@ class PIBB:
         """
         if self._pending is None:
             raise RuntimeError("tell() needs a preceding ask()")
-        index, offsets = self._pending
+        index, offsets, pair = self._pending
         self._pending = None
         costs = np.asarray(costs, dtype=float).reshape(index.size, self.settings.rollouts)
         # a finite sum has finite terms (NaN and inf propagate); only an overflowing sum
@@ -277,21 +283,25 @@ class PIBB:
             keep = np.asarray(keep, dtype=bool)
             if not keep.all():  # no fancy-indexed copies when every asked task is kept
                 index, offsets, costs = index[keep], offsets[keep], costs[keep]
+                pair = None if pair is None else pair[:, keep]
         if index.size == 0:
             return
         # Every task asked and kept: a slice, so no fancy-indexed copy of mean/covariance.
         where = slice(None) if index.size == self.n_tasks else index
         weights = cost_weights(costs, self.settings.eliteness)
-        step = np.einsum("gk,gkqi->gqi", weights, offsets)
+        mode = self.settings.covariance
+        updated = None
+        if mode == "adapt" and pair is not None:  # diagonal: mean and variances at once
+            np.square(pair[0], out=pair[1])
+            step, updated = np.einsum("gk,pgkqi->pgqi", weights, pair)
+        else:
+            step = np.einsum("gk,gkqi->gqi", weights, offsets)
         if isinstance(where, slice):  # in place, without writing the view back
             self._mean += step
         else:
             self._mean[where] += step
-        mode = self.settings.covariance
         if mode == "adapt":
-            if self._diagonal:
-                updated = np.einsum("gk,gkqi->gqi", weights, offsets**2)
-            else:
+            if updated is None:
                 updated = np.einsum("gk,gkqi,gkqj->gqij", weights, offsets, offsets)
             self._set_covariance(updated, where, self._updates_after(where))
         elif mode == "decay":

@@ -158,9 +158,8 @@ def solve(
         "cost": np.full((records, n_tasks), np.nan),
         "distance_m": np.full((records, n_tasks), np.nan),
         "exploration": np.full((records, n_tasks, n), np.nan),
-        "rollouts": np.full((records, n_tasks), np.nan),
     }
-    spent = 0  # roll-outs of each running task so far (all running tasks share it)
+    spent = [0]  # roll-outs of each running task after each record (shared by all)
     last_record = np.zeros(n_tasks, dtype=int)
     final = {
         "cost": np.zeros(n_tasks),
@@ -197,12 +196,10 @@ def solve(
             evaluators[samples] = sub.brief_evaluator((samples,))
         outcome = evaluators[samples](evaluated)
         mean_cost, mean_distance = outcome["cost"][:, 0], outcome["distance"][:, 0]
-        spent += samples
+        spent.append(spent[-1] + samples)
         history["cost"][update, where] = mean_cost
         history["distance_m"][update, where] = mean_distance
         history["exploration"][update, where] = exploration[where]
-        history["rollouts"][update, where] = spent
-        last_record[where] = update
 
         finished: Any = None  # nothing can finish: no mask to build and test
         if update >= settings.updates:
@@ -217,6 +214,7 @@ def solve(
             finished = None
         if finished is not None:
             done = index[finished]
+            last_record[done] = update
             theta_out[done] = optimiser.task_means(done)
             final["cost"][done] = mean_cost[finished]
             final["distance"][done] = mean_distance[finished]
@@ -234,6 +232,9 @@ def solve(
 
     used = int(last_record.max()) + 1
     history = {key: value[:used] for key, value in history.items()}
+    recorded = np.arange(used)[:, None] <= last_record  # (records, G): task still running
+    spent_by_record = np.array(spent[1 : used + 1], dtype=float)[:, None]
+    history["rollouts"] = np.where(recorded, spent_by_record, np.nan)
     success = final["distance"] < task.radius
     result = SolveResult(
         theta=theta_out,

@@ -9,6 +9,7 @@ batch shape of the goals/starts (``()`` for a single task).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from functools import cached_property
 from typing import Any
@@ -17,7 +18,7 @@ import numpy as np
 
 from rtla._validate import finite_array
 from rtla.arms.base import Arm
-from rtla.closed_form_cost import BLOCK, ClosedFormCost, columns
+from rtla.closed_form_cost import BLOCK, ClosedFormCost
 from rtla.cost import (
     acceleration_cost,
     comfort_cost,
@@ -305,24 +306,31 @@ class ReachTask:
         N)`` only, with start and goal laid out once for every call (what
         :func:`rtla.solve` calls every update); the same values."""
         lead = (*self.task_shape, *sample_shape)
+        tasks, samples = math.prod(self.task_shape), math.prod(sample_shape)
         closed_form = self.closed_form
         if (
             closed_form is None
             or type(self).evaluate is not ReachTask.evaluate
-            or int(np.prod(lead)) > BLOCK
+            or tasks * samples > BLOCK
         ):
             return self.evaluate_brief
-        ones = (1,) * len(sample_shape)
-        start, goal = (
-            columns(a.reshape(*a.shape[:-1], *ones, a.shape[-1]) if a.ndim > 1 else a, lead)
-            for a in (self.start, self.goal)
-        )
+
+        def rows(array: np.ndarray) -> np.ndarray:  # (..., k) -> (k, S), one column per theta
+            k = array.shape[-1]
+            if array.ndim > 1 and array.shape[:-1] != self.task_shape:
+                array = np.broadcast_to(array, (*self.task_shape, k))
+            out = np.empty((k, tasks, samples))
+            out[...] = array.reshape(-1, k).T[:, :, None]
+            return out.reshape(k, tasks * samples)
+
+        start, goal = rows(self.start), rows(self.goal)
+        start_rows = start if start.any() else None  # from zeros: nothing to add
         arm, shape = self.arm, (*lead, *self.theta_shape)
 
         def evaluate(thetas: np.ndarray) -> dict[str, np.ndarray]:
             if thetas.shape != shape:
                 raise ConfigurationError(f"thetas must have shape {shape}, got {thetas.shape}")
-            return closed_form.evaluate_columns(arm, thetas, start, goal)
+            return closed_form.evaluate_rows(arm, thetas, start_rows, goal)
 
         return evaluate
 
