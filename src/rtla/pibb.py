@@ -46,7 +46,11 @@ def cost_weights(costs: np.ndarray, eliteness: float) -> np.ndarray:
     span -= low
     weights = np.subtract(costs, low, dtype=float)
     # a row of equal costs is all zeros here, and stays so
-    np.divide(weights, span, out=weights, where=span > 0)
+    if span.size == 1:  # one task: one test in Python instead of a masked division
+        if span.item() > 0:
+            weights /= span
+    else:
+        np.divide(weights, span, out=weights, where=span > 0)
     weights *= -eliteness
     np.exp(weights, out=weights)
     weights /= np.add.reduce(weights, axis=-1, keepdims=True)

@@ -173,6 +173,9 @@ def solve(
     sub, running = batch, n_tasks  # the running tasks' view, rebuilt when one stops
     every = np.arange(n_tasks)
     evaluators: dict[int, Callable[[np.ndarray], dict[str, np.ndarray]]] = {}
+    last, include_mean, radius = settings.updates, settings.include_mean, task.radius
+    cost_history, distance_history = history["cost"], history["distance_m"]
+    exploration_history = history["exploration"]
     for update in range(records):
         if running == n_tasks:
             index: Any = every
@@ -184,9 +187,9 @@ def solve(
             if index.size != sub.task_shape[0]:
                 sub, evaluators = batch.subset(index), {}
         exploration = optimiser.exploration()
-        if update < settings.updates:
+        if update < last:
             evaluated = optimiser.ask()
-            if not settings.include_mean:
+            if not include_mean:
                 mean = optimiser.task_means(where)[:, None]
                 evaluated = np.concatenate([mean, evaluated], axis=1)
         else:
@@ -197,17 +200,17 @@ def solve(
         outcome = evaluators[samples](evaluated)
         mean_cost, mean_distance = outcome["cost"][:, 0], outcome["distance"][:, 0]
         spent.append(spent[-1] + samples)
-        history["cost"][update, where] = mean_cost
-        history["distance_m"][update, where] = mean_distance
-        history["exploration"][update, where] = exploration[where]
+        cost_history[update, where] = mean_cost
+        distance_history[update, where] = mean_distance
+        exploration_history[update, where] = exploration[where]
 
         finished: Any = None  # nothing can finish: no mask to build and test
-        if update >= settings.updates:
+        if update >= last:
             finished = np.ones(index.size, dtype=bool)
         elif settings.stop_on_success:
-            finished = mean_distance < task.radius
+            finished = mean_distance < radius
         if plateau and update >= plateau:
-            before = history["cost"][update - plateau, where]
+            before = cost_history[update - plateau, where]
             stalled = (before - mean_cost) <= settings.plateau_tolerance * np.abs(before)
             finished = stalled if finished is None else finished | stalled
         if finished is not None and not finished.any():
@@ -222,9 +225,9 @@ def solve(
                 final[key][done] = outcome[key][:, 0][finished]
             optimiser.stop(done)
             running -= done.size
-        if update < settings.updates:
+        if update < last:
             optimiser.tell(
-                outcome["cost"][:, 1:] if not settings.include_mean else outcome["cost"],
+                outcome["cost"] if include_mean else outcome["cost"][:, 1:],
                 keep=None if finished is None else ~finished,
             )
         if progress is not None:
