@@ -274,3 +274,37 @@ def test_evaluate_brief_defers_to_a_subclass_evaluate():
     thetas = np.random.default_rng(0).normal(size=(5, *task.theta_shape))
     plain = rtla.ReachTask(rtla.arm_from_spec("human"), goal=(0.0, 0.5))
     assert np.allclose(task.evaluate_brief(thetas)["cost"], 2.0 * plain.cost(thetas))
+
+
+@pytest.mark.parametrize(
+    "spec, settings, start",
+    [
+        ("human", {}, None),  # a start of zeros: nothing added
+        ("human", {}, "per task"),
+        ("planar:0.5,0.3,0.2", {"comfort_weight": 2.5}, "shared"),
+        ("planar:0.5,0.3,0.2", {"rest_weight": 1.0}, "per task"),
+        ("panda", {"allow_unreachable": True}, None),  # position limits along the path
+    ],
+)
+def test_brief_evaluator_is_evaluate_bit_for_bit(spec, settings, start):
+    """The evaluator rtla.solve builds once per set of tasks (start and goal laid out as
+    rows) gives exactly evaluate()'s values, for PI^BB's joint-major samples and for
+    plain (B, N) thetas."""
+    arm = rtla.arm_from_spec(spec)
+    rng = np.random.default_rng(7)
+    goals = arm.forward(rng.uniform(-0.5, 0.5, (3, arm.n_joints)))
+    starts = {
+        None: None,
+        "per task": rng.uniform(-0.3, 0.3, (3, arm.n_joints)),
+        "shared": rng.uniform(-0.3, 0.3, arm.n_joints),
+    }[start]
+    task = rtla.ReachTask(arm, goal=goals, start=starts, **settings)
+    evaluate = task.brief_evaluator((11,))
+    joint_major = rng.normal(0.0, 1.0, (3, 11, arm.n_joints, task.n_basis)).swapaxes(-1, -2)
+    plain = np.ascontiguousarray(joint_major)
+    for thetas in (joint_major, plain):
+        full, brief = task.evaluate(thetas), evaluate(thetas)
+        for key in ("cost", "distance", "final_configuration", "final_position"):
+            assert np.array_equal(brief[key], full[key]), key
+    with pytest.raises(ValueError, match="shape"):
+        evaluate(plain[:, :5])
