@@ -236,6 +236,7 @@ BAD_INPUT = {
     "zero radius": (["--goal", "0.3", "0.3", "--radius", "0"], "radius"),
     "negative seed": (["--goal", "0.3", "0.3", "--seed", "-1"], "seed"),
     "text basis": (["--goal", "0.3", "0.3", "--basis", "x"], "--basis"),
+    "unknown preset": (["--goal", "0.3", "0.3", "--preset", "quick"], "preset"),
 }
 
 
@@ -258,3 +259,19 @@ def test_unreachable_message_points_to_the_flag():
     assert process.returncode == 2
     assert "0.5 m outside" in process.stderr
     assert "--allow-unreachable" in process.stderr
+
+
+def test_preset_fast_and_flags_over_it():
+    """--preset fast runs its 200 updates of K = 10 (2,001 roll-outs with the final mean);
+    a PI^BB flag given on the command line overrides the preset's value, and the result
+    is the library's ``PIBBSettings.preset`` solve."""
+    import rtla
+
+    base = ["reach", "--arm", ARM, "--goal", *map(str, GOAL), "--seed", "2", "--json"]
+    fast = one_json_object(run_rtla(*base, "--preset", "fast").stdout)
+    assert (fast["updates"], fast["rollouts"]) == (200, 200 * 10 + 1)
+    task = rtla.ReachTask(rtla.arm_from_spec(ARM), GOAL)
+    expected = rtla.solve(task, seed=2, settings=rtla.PIBBSettings.preset("fast"))
+    np.testing.assert_allclose(fast["theta"], expected.theta, rtol=1e-12, atol=1e-12)
+    mixed = one_json_object(run_rtla(*base, "--preset", "fast", "--updates", "30").stdout)
+    assert (mixed["updates"], mixed["rollouts"]) == (30, 30 * 10 + 1)

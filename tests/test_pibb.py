@@ -334,3 +334,20 @@ def test_the_callers_initial_mean_is_never_modified(shape):
         optimiser.tell((samples**2).sum(axis=(-1, -2)))
     np.testing.assert_array_equal(mean, original)
     assert not np.array_equal(optimiser.mean, original)
+
+
+def test_presets_change_only_their_fields():
+    """``PIBBSettings.preset``: "default" is the class defaults; "fast" changes exactly
+    the fields of PRESETS["fast"]; keywords override a preset; an unknown name raises."""
+    from dataclasses import asdict
+
+    from rtla.pibb_settings import PRESETS
+
+    assert PIBBSettings.preset() == PIBBSettings()
+    fast, default = asdict(PIBBSettings.preset("fast")), asdict(PIBBSettings())
+    changed = {key for key in default if fast[key] != default[key]}
+    assert changed == set(PRESETS["fast"])
+    assert fast["updates"] * fast["rollouts"] == default["updates"] * default["rollouts"]
+    assert PIBBSettings.preset("fast", rollouts=6).rollouts == 6
+    with pytest.raises(ValueError, match="preset"):
+        PIBBSettings.preset("quick")

@@ -13,6 +13,25 @@ COVARIANCE_STRUCTURES = ("diagonal", "per_joint", "full")
 #: Restarts of ``restarts=None`` for a task from scratch that charges position limits.
 AUTO_RESTARTS = 4
 
+#: Named sets of settings (:meth:`PIBBSettings.preset`, ``rtla reach --preset``), each
+#: the fields it changes from the defaults. ``"default"``: the class defaults (those of
+#: the published figures). ``"fast"``: for a quick single reach from scratch, fewer
+#: roll-outs to R_c for the same budget of 2,000 roll-outs: K = 10 roll-outs per update
+#: (200 updates), a wide initial exploration (covariance 20 I, ceiling 40) that the
+#: covariance adaptation narrows within a few updates, and no restarts on robots with
+#: position limits (fewer roll-outs, at the price of a goal caught in a local minimum
+#: now and then). benchmarks/results/peers.md measures both against CMA-ES.
+PRESETS: dict[str, dict[str, Any]] = {
+    "default": {},
+    "fast": {
+        "updates": 200,
+        "rollouts": 10,
+        "initial_covariance": 20.0,
+        "max_eigenvalue": 40.0,
+        "restarts": 0,
+    },
+}
+
 
 @dataclass(frozen=True)
 class PIBBSettings:
@@ -129,6 +148,13 @@ class PIBBSettings:
         positive(self.plateau_tolerance, "plateau_tolerance", allow_zero=True)
 
     @classmethod
+    def preset(cls, name: str = "default", **settings: Any) -> PIBBSettings:
+        """The settings of preset ``name`` (:data:`PRESETS`), fields in ``settings``
+        overriding it, e.g. ``PIBBSettings.preset("fast", stop_on_success=True)``."""
+        choice(name, "preset", tuple(PRESETS))
+        return cls.from_kwargs(**{**PRESETS[name], **settings})
+
+    @classmethod
     def from_kwargs(cls, **settings: Any) -> PIBBSettings:
         """Build from keyword arguments, naming any unknown one."""
         return settings_from_kwargs(cls, "PI^BB", settings)
@@ -146,4 +172,10 @@ class PIBBSettings:
         return asdict(self)
 
 
-__all__ = ["AUTO_RESTARTS", "COVARIANCE_STRUCTURES", "COVARIANCE_UPDATES", "PIBBSettings"]
+__all__ = [
+    "AUTO_RESTARTS",
+    "COVARIANCE_STRUCTURES",
+    "COVARIANCE_UPDATES",
+    "PRESETS",
+    "PIBBSettings",
+]

@@ -44,9 +44,11 @@ from rtla.cli.settings_options import (
     DtOption,
     ElitenessOption,
     InitialCovarianceOption,
+    PresetOption,
     RadiusOption,
     RolloutsOption,
     UpdatesOption,
+    given_on_command_line,
     settings_option,
 )
 from rtla.errors import ConfigurationError
@@ -65,6 +67,7 @@ def trajectory_table(task: ReachTask, theta: np.ndarray) -> tuple[list[str], np.
 
 @app.command()
 def reach(
+    ctx: typer.Context,
     arm: ArmSpec,
     goal: GoalOption = None,
     start: StartOption = None,
@@ -74,6 +77,7 @@ def reach(
     radius: RadiusOption = ReachSettings.radius,
     eliteness: ElitenessOption = PIBBSettings.eliteness,
     initial_covariance: InitialCovarianceOption = PIBBSettings.initial_covariance,
+    preset: PresetOption = "default",
     n_basis: BasisOption = ReachSettings.n_basis,
     duration: DurationChoice = DURATION_DEFAULT,
     dt: DtOption = ReachSettings.dt,
@@ -135,17 +139,17 @@ def reach(
     )
     rollout = make_rollout(arm_model, settings.basis(), simulator, controller)
     task = ReachTask(arm_model, goal_values, start_values, settings=settings, rollout=rollout)
-    pibb = PIBBSettings(
-        updates=updates,
-        rollouts=rollouts,
-        eliteness=eliteness,
-        initial_covariance=initial_covariance,
-        stop_on_success=stop_on_success,
+    # the preset, and over it the PI^BB flags given on the command line
+    pibb = PIBBSettings.preset(
+        preset,
+        **given_on_command_line(
+            ctx, "updates", "rollouts", "eliteness", "initial_covariance", "stop_on_success"
+        ),
     )
     check_solve_sizes(pibb, 1, task.theta_shape, task.basis.n_steps, arm_model.dim)
     if not auto_duration:  # the executed trajectory's samples, before the work
         check_sample_count(settings.duration, rate)
-    with progress_bar("PI^BB updates", updates + 1, enabled=True) as advance:
+    with progress_bar("PI^BB updates", pibb.updates + 1, enabled=True) as advance:
         result = solve(task, seed=seed, settings=pibb, progress=lambda update, running: advance())
     executable = executable_reach(
         arm_model,

@@ -20,6 +20,7 @@ from typing import Annotated, Any
 import typer
 
 from rtla.pibb import PIBBSettings
+from rtla.pibb_settings import PRESETS
 from rtla.reach_settings import ReachSettings
 
 _ROLE = re.compile(r":[a-z]+:`~?([^`]+)`")
@@ -101,6 +102,30 @@ UpdatesOption = Annotated[int, settings_option(PIBBSettings, "updates")]
 RolloutsOption = Annotated[int, settings_option(PIBBSettings, "rollouts")]
 ElitenessOption = Annotated[float, settings_option(PIBBSettings, "eliteness")]
 InitialCovarianceOption = Annotated[float, settings_option(PIBBSettings, "initial_covariance")]
+PresetOption = Annotated[
+    str,
+    typer.Option(
+        "--preset",
+        help="PI^BB settings preset: "
+        + " or ".join(PRESETS)
+        + " (fast: K = 10 roll-outs per update for 200 updates, initial covariance 20 I "
+        "with ceiling 40, no restarts: fewer roll-outs to R_c for a single reach); the "
+        "PI^BB flags given on the command line override it.",
+    ),
+]
+
+
+def given_on_command_line(ctx: typer.Context, *names: str) -> dict[str, Any]:
+    """``{name: value}`` of the parameters ``names`` of ``ctx`` that the command line
+    set (not left at their defaults), e.g. to override a preset with them."""
+    # by name: typer may bring its own copy of click's ParameterSource enum
+    defaults = {"DEFAULT", "DEFAULT_MAP"}
+    return {
+        name: ctx.params[name]
+        for name in names
+        if getattr(ctx.get_parameter_source(name), "name", "DEFAULT") not in defaults
+    }
+
 
 __all__ = [
     "BasisOption",
@@ -108,9 +133,11 @@ __all__ = [
     "DurationOption",
     "ElitenessOption",
     "InitialCovarianceOption",
+    "PresetOption",
     "RadiusOption",
     "RolloutsOption",
     "UpdatesOption",
+    "given_on_command_line",
     "parameter_descriptions",
     "parameter_help",
     "settings_option",
