@@ -76,12 +76,17 @@ class Tracker:
         }
 
 
-def run_rtla(task: rtla.ReachTask, seed: int) -> dict:
-    """rtla.solve, 100 updates (no early stop), timed per update via its progress hook."""
+def run_rtla(task: rtla.ReachTask, seed: int, preset: str = "default") -> dict:
+    """rtla.solve with the settings of ``preset`` (the whole budget of 2,000 roll-outs,
+    no early stop), timed per update via its progress hook."""
     stamps: list[float] = []
+    settings = rtla.PIBBSettings.preset(preset)
     started = time.perf_counter()
     result = rtla.solve(
-        task, seed=seed, updates=UPDATES, progress=lambda u, n: stamps.append(time.perf_counter())
+        task,
+        seed=seed,
+        settings=settings,
+        progress=lambda u, n: stamps.append(time.perf_counter()),
     )
     wall = time.perf_counter() - started
     within = np.flatnonzero(result.history["distance_m"] < task.radius)
@@ -300,12 +305,14 @@ def run_scipy(task: rtla.ReachTask, method: str) -> dict:
     return tracker.row(result.x.reshape(shape))
 
 
-def batched_rtla(arm: rtla.Arm, goals: np.ndarray, seed: int) -> dict:
-    """All goals of an arm in one rtla.solve, stopping each at R_c: time per goal."""
+def batched_rtla(arm: rtla.Arm, goals: np.ndarray, seed: int, preset: str = "default") -> dict:
+    """All goals of an arm in one rtla.solve with the settings of ``preset``, stopping
+    each at R_c: time per goal."""
     task = rtla.ReachTask(arm, goals, allow_unreachable=arm.dim == 3)
+    settings = rtla.PIBBSettings.preset(preset, stop_on_success=True)
     rtla.solve(rtla.ReachTask(arm, goals[:2], allow_unreachable=arm.dim == 3), seed=0, updates=2)
     started = time.perf_counter()
-    result = rtla.solve(task, seed=seed, updates=UPDATES, stop_on_success=True)
+    result = rtla.solve(task, seed=seed, settings=settings)
     seconds = time.perf_counter() - started
     return {
         "goals": len(goals),
@@ -330,36 +337,56 @@ def summarise(rows: list[dict]) -> dict:
     }
 
 
-def optimisers(n_goals: int, arms: dict[str, str], log: Callable[[str], None]) -> dict:
-    """Part (a) for every arm: per-optimiser summaries and the CMA-ES sigma0 sweep."""
+RTLA_ROWS = {"rtla PI^BB (rtla.solve)": "default", "rtla PI^BB, preset fast": "fast"}
+
+
+def optimisers(
+    n_goals: int,
+    arms: dict[str, str],
+    log: Callable[[str], None],
+    sweep_goals: int = 20,
+    nelder_mead_goals: int = 10,
+) -> dict:
+    """Part (a) for every arm: per-optimiser summaries and the CMA-ES sigma0 sweep.
+
+    rtla (default settings and the ``fast`` preset), the minimal PI^BB, L-BFGS-B and
+    the best CMA-ES sigma0 run on all ``n_goals`` goals; the sigma0 sweep that picks
+    the best (lowest median roll-outs to R_c) and IPOP restarts run on the first
+    ``sweep_goals``, Nelder-Mead on the first ``nelder_mead_goals`` (each CMA-ES or
+    Nelder-Mead run takes seconds here; their goal counts are in the report)."""
     report: dict = {}
     for label, spec in arms.items():
         arm = rtla.arm_from_spec(spec)
         goals = goals_for(arm, n_goals, seed=11)
         tasks = [make_task(arm, g) for g in goals]
         run_rtla(tasks[0], 0)  # warm-up
-        methods: dict[str, Callable[[rtla.ReachTask, int], dict]] = {
-            "rtla PI^BB (rtla.solve)": run_rtla,
-            "minimal PI^BB (yardstick)": run_minimal,
+        methods: dict[str, tuple[Callable[[rtla.ReachTask, int], dict], int]] = {
+            name: (lambda t, i, p=preset: run_rtla(t, i, p), n_goals)
+            for name, preset in RTLA_ROWS.items()
         }
+        methods["minimal PI^BB (yardstick)"] = (run_minimal, n_goals)
         for sigma in SIGMAS:
-            methods[f"CMA-ES sigma0={sigma:g}"] = lambda t, i, s=sigma: run_cma(
-                t, i, s, restarts=False
+            methods[f"CMA-ES sigma0={sigma:g}"] = (
+                lambda t, i, s=sigma: run_cma(t, i, s, restarts=False),
+                min(sweep_goals, n_goals),
             )
-        methods["L-BFGS-B (analytic gradient)"] = lambda t, i: run_scipy(t, "L-BFGS-B")
-        methods["Nelder-Mead"] = lambda t, i: run_scipy(t, "Nelder-Mead")
+        methods["L-BFGS-B (analytic gradient)"] = (lambda t, i: run_scipy(t, "L-BFGS-B"), n_goals)
+        methods["Nelder-Mead"] = (
+            lambda t, i: run_scipy(t, "Nelder-Mead"),
+            min(nelder_mead_goals, n_goals),
+        )
         rows: dict[str, list[dict]] = {name: [] for name in methods}
-        for i, task in enumerate(tasks):
-            for name, method in methods.items():
+        for name, (method, count) in methods.items():
+            for i, task in enumerate(tasks[:count]):
                 try:
                     rows[name].append(method(task, i))
                 except Exception as error:  # a peer that crashes is recorded, not fatal
                     rows[name].append({"error": repr(error)})
-        summary = {}
-        for name, results in rows.items():
-            good = [r for r in results if "error" not in r]
-            summary[name] = summarise(good) if good else {"error": results[0]["error"]}
-        sweep = {k: v for k, v in summary.items() if k.startswith("CMA-ES") and "error" not in v}
+        sweep = {
+            name: summarise(results)
+            for name, results in rows.items()
+            if name.startswith("CMA-ES") and all("error" not in r for r in results)
+        }
         best = (
             min(
                 sweep,
@@ -368,10 +395,21 @@ def optimisers(n_goals: int, arms: dict[str, str], log: Callable[[str], None]) -
             if sweep
             else None
         )
-        if best is not None:
+        if best is not None:  # the best sigma0 on every goal, the sweep's runs reused
             sigma = float(best.split("=")[1])
-            restart = [run_cma(t, i, sigma, restarts=True) for i, t in enumerate(tasks)]
-            summary[f"CMA-ES IPOP restarts sigma0={sigma:g}"] = summarise(restart)
+            rows[best] += [
+                run_cma(t, i, sigma, restarts=False)
+                for i, t in enumerate(tasks)
+                if i >= len(rows[best])
+            ]
+            rows[f"CMA-ES IPOP restarts sigma0={sigma:g}"] = [
+                run_cma(t, i, sigma, restarts=True)
+                for i, t in enumerate(tasks[: min(sweep_goals, n_goals)])
+            ]
+        summary = {}
+        for name, results in rows.items():
+            good = [r for r in results if "error" not in r]
+            summary[name] = summarise(good) if good else {"error": results[0]["error"]}
         report[label] = {
             "spec": spec,
             "n_joints": arm.n_joints,
@@ -379,6 +417,7 @@ def optimisers(n_goals: int, arms: dict[str, str], log: Callable[[str], None]) -
             "methods": summary,
             "best_cma_sigma0": best,
             "rtla_batched": batched_rtla(arm, goals, seed=1),
+            "rtla_batched_fast": batched_rtla(arm, goals, seed=1, preset="fast"),
             "gradient_check": gradient_check(tasks[0]),
         }
         log(f"(a) {label}: done")

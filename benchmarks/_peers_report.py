@@ -45,18 +45,22 @@ def _ratio(a, b) -> str:
 
 
 def overhead_lines(o: dict) -> list[str]:
-    m = o["median_s"]
+    m, c = o["median_s"], o.get("median_cpu_s", {})
     return [
         "## Solve overhead (issue 11 item 4)",
         "",
         f"Human arm, {o['goals']} goals, 100 updates, K = 20; calls interleaved in one process, "
-        "the fastest of several runs per goal, median over goals. Target: rtla.solve <= 1.25x "
-        "the minimal vectorised PI^BB.",
+        f"the fastest of {o.get('repeats', 'several')} runs per goal, median over goals; wall "
+        "time and this thread's CPU time (less sensitive to the other jobs on a shared "
+        "machine). Both yardsticks and rtla.solve are given the same prepared task. Target: "
+        "rtla.solve <= 1.25x the minimal vectorised PI^BB (with its cost inline).",
         "",
-        "| method | median time | rtla.solve / it | success within R_c |",
-        "|---|---:|---:|---:|",
+        "| method | median time | rtla.solve / it | median CPU time | rtla.solve / it "
+        "| success within R_c |",
+        "|---|---:|---:|---:|---:|---:|",
         *[
             f"| {name} | {_ms(m[name])} | {_ratio(m['rtla.solve'], m[name])} | "
+            f"{_ms(c.get(name))} | {_ratio(c.get('rtla.solve'), c.get(name))} | "
             f"{_pct(o['success_rate'][name])} |"
             for name in m
         ],
@@ -68,50 +72,95 @@ def optimiser_lines(report: dict) -> list[str]:
     lines = [
         "## (a) Single-reach optimisers on rtla's cost",
         "",
-        "Each goal from theta = 0, budget 2,000 roll-outs (100 PI^BB updates of K = 20). "
-        "'to R_c': roll-outs (cost evaluations) and wall time until the current solution "
-        "(distribution mean / iterate) is within R_c; a goal never within R_c counts as not "
-        "reached in the median. Final cost and distance after the whole budget. Ratios are "
-        "the method over rtla PI^BB (> 1: rtla needs less).",
+        "Each goal from theta = 0, budget 2,000 roll-outs (100 PI^BB updates of K = 20; "
+        "the fast preset: 200 of K = 10). 'to R_c': roll-outs (cost evaluations) and wall "
+        "time until the current solution (distribution mean / iterate) is within R_c; a "
+        "goal never within R_c counts as not reached in the median. Final cost and "
+        "distance after the whole budget. Ratios are the method over rtla PI^BB with its "
+        "default settings (> 1: rtla needs less). The CMA-ES sigma0 sweep and IPOP run on "
+        "the first goals only and Nelder-Mead on fewer (each run takes seconds here); the "
+        "best sigma0 of the sweep then runs on every goal.",
         "",
+        *target_lines(report),
     ]
     for label, arm in report.items():
         methods = arm["methods"]
         ours = methods["rtla PI^BB (rtla.solve)"]
         lines += [
-            f"### {label} (R_c = {1e3 * arm['convergence_radius_m']:.1f} mm, "
-            f"{ours.get('goals', '-')} goals)",
+            f"### {label} (R_c = {1e3 * arm['convergence_radius_m']:.1f} mm)",
             "",
-            "| method | within R_c in budget | roll-outs to R_c | ratio | time to R_c | ratio "
-            "| final cost | final distance |",
-            "|---|---:|---:|---:|---:|---:|---:|---:|",
+            "| method | goals | within R_c in budget | roll-outs to R_c | ratio | time to R_c "
+            "| ratio | final cost | final distance |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
         ]
         for name, row in methods.items():
             if "error" in row:
-                lines.append(f"| {name} | failed: {row['error']} | | | | | | |")
+                lines.append(f"| {name} | failed: {row['error']} | | | | | | | |")
                 continue
             lines.append(
-                f"| {name} | {_pct(row['success_rate'])} | {_f(row['median_rollouts_to_rc'])} | "
+                f"| {name} | {row.get('goals', '-')} | {_pct(row['success_rate'])} | "
+                f"{_f(row['median_rollouts_to_rc'])} | "
                 f"{_ratio(row['median_rollouts_to_rc'], ours['median_rollouts_to_rc'])} | "
                 f"{_ms(row['median_time_to_rc_s'])} | "
                 f"{_ratio(row['median_time_to_rc_s'], ours['median_time_to_rc_s'])} | "
                 f"{_f(row['median_final_cost'], 3)} | "
                 f"{_f(1e3 * _num(row['median_final_distance_m']), 2)} mm |"
             )
-        batched = arm["rtla_batched"]
         best = arm.get("best_cma_sigma0")
         cma_time = methods[best]["median_time_to_rc_s"] if best else np.nan
+        lines.append("")
+        for key, what in (("rtla_batched", "default settings"), ("rtla_batched_fast", "fast")):
+            if key not in arm:
+                continue
+            batched = arm[key]
+            lines.append(
+                f"rtla PI^BB batched, {what} (all {batched['goals']} goals in one rtla.solve, "
+                f"each stopping at R_c): {_ms(batched['time_per_goal_s'])} per goal, "
+                f"{_pct(batched['success_rate'])} within R_c; best CMA-ES ({best}) per goal to "
+                f"R_c: {_ms(cma_time)} (**{_ratio(cma_time, batched['time_per_goal_s'])}** "
+                "rtla's batched time)."
+            )
+            lines.append("")
         lines += [
-            "",
-            f"rtla PI^BB batched (all {batched['goals']} goals in one rtla.solve, each stopping "
-            f"at R_c): {_ms(batched['time_per_goal_s'])} per goal, {_pct(batched['success_rate'])} "
-            f"within R_c; best CMA-ES ({best}) per goal to R_c: {_ms(cma_time)} "
-            f"(**{_ratio(cma_time, batched['time_per_goal_s'])}** rtla's batched time). "
-            f"Gradient check (analytic vs central differences): relative difference "
+            "Gradient check (analytic vs central differences): relative difference "
             f"{_num(arm['gradient_check']['gradient_relative_difference']):.1e}.",
             "",
         ]
     return lines
+
+
+def target_lines(report: dict) -> list[str]:
+    """The two part-(a) targets of issue 11 per arm, for rtla's default settings and the
+    fast preset: roll-outs to R_c against the best CMA-ES sigma0 (medians on the same
+    goals) and batched time per goal against that CMA-ES's time to R_c per goal."""
+    lines = [
+        "Targets: rtla PI^BB needs no more roll-outs to R_c than the best CMA-ES sigma0 "
+        "(median) and is >= 10x faster per goal than CMA-ES when goals are batched.",
+        "",
+        "| arm | best CMA-ES | its roll-outs to R_c | rtla default | fast preset | "
+        "CMA-ES time / rtla batched, default | fast |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
+    for label, arm in report.items():
+        methods, best = arm["methods"], arm.get("best_cma_sigma0")
+        if best is None:
+            continue
+        cma = methods[best]
+        cells = []
+        for name in ("rtla PI^BB (rtla.solve)", "rtla PI^BB, preset fast"):
+            row = methods.get(name, {})
+            value = _num(row.get("median_rollouts_to_rc"))
+            met = value <= _num(cma["median_rollouts_to_rc"])
+            cells.append(f"{_f(value)} {'(met)' if met else '(not met)'}")
+        speeds = []
+        for key in ("rtla_batched", "rtla_batched_fast"):
+            ratio = _num(cma["median_time_to_rc_s"]) / _num(arm.get(key, {}).get("time_per_goal_s"))
+            speeds.append(f"{ratio:.1f}x {'(met)' if ratio >= 10 else '(not met)'}")
+        lines.append(
+            f"| {label} | {best} | {_f(cma['median_rollouts_to_rc'])} | {cells[0]} | "
+            f"{cells[1]} | {speeds[0]} | {speeds[1]} |"
+        )
+    return [*lines, ""]
 
 
 def spatial_lines(report: dict) -> list[str]:
@@ -254,6 +303,19 @@ def markdown(report: dict) -> str:
         + ".",
         "",
     ]
+    runs = report.get("part_runs", {})
+    if runs:
+        lines += [
+            "Runs of single parts (`--parts ... --merge`; the other parts are from the run above):",
+            "",
+            *[
+                f"- {part}: `{r['command']}`, {r['date']}, {r['wall_time_s'] / 60:.1f} min, "
+                f"1-min load average {r['load_average_start']:.1f} at the start and "
+                f"{r['load_average_end']:.1f} at the end"
+                for part, r in runs.items()
+            ],
+            "",
+        ]
     if "solve_overhead" in report:
         lines += overhead_lines(report["solve_overhead"])
     if "optimisers" in report:

@@ -75,11 +75,13 @@ def solve_overhead(n_goals: int, repeats: int) -> dict:
     for method in methods.values():
         method(0)
     best = {name: np.full(n_goals, np.inf) for name in methods}
+    cpu = {name: np.full(n_goals, np.inf) for name in methods}  # this thread's CPU time
     for _ in range(repeats):
         for i in range(n_goals):
             for name, method in methods.items():
-                started = time.perf_counter()
+                started, cpu_started = time.perf_counter(), time.thread_time()
                 method(i)
+                cpu[name][i] = min(cpu[name][i], time.thread_time() - cpu_started)
                 best[name][i] = min(best[name][i], time.perf_counter() - started)
     success = {
         "rtla.solve": float(np.mean([rtla.solve(t, seed=i).success for i, t in enumerate(tasks)])),
@@ -87,15 +89,18 @@ def solve_overhead(n_goals: int, repeats: int) -> dict:
             np.mean([t.success(minimal_pibb(t, seed=i)) for i, t in enumerate(tasks)])
         ),
         "minimal PI^BB, inline cost": float(
-            np.mean(
-                [t.success(minimal_pibb_inline(t, seed=i)) for i, t in enumerate(tasks)]
-            )
+            np.mean([t.success(minimal_pibb_inline(t, seed=i)) for i, t in enumerate(tasks)])
         ),
     }
     median = {name: float(np.median(times)) for name, times in best.items()}
+    median_cpu = {name: float(np.median(times)) for name, times in cpu.items()}
     return {
         "goals": n_goals,
+        "repeats": repeats,
         "median_s": median,
+        "median_cpu_s": median_cpu,
+        "cpu_ratio_to_inline_yardstick": median_cpu["rtla.solve"]
+        / median_cpu["minimal PI^BB, inline cost"],
         "success_rate": success,
         "ratio_to_task_cost_yardstick": median["rtla.solve"] / median["minimal PI^BB on task.cost"],
         "ratio_to_inline_yardstick": median["rtla.solve"] / median["minimal PI^BB, inline cost"],

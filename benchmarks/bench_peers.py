@@ -2,7 +2,7 @@
 
 Run from the repository root (needs the ``bench`` and ``robots`` extras)::
 
-    .venv/bin/python benchmarks/bench_peers.py [--quick] [--parts a,b,c]
+    .venv/bin/python benchmarks/bench_peers.py [--quick] [--parts overhead,a,b,c] [--merge]
 
 numpy's thread pools are pinned to ONE thread before numpy is imported. Every number
 comes from this one run on this machine, in this process (except the babbling workers),
@@ -17,7 +17,11 @@ and is reported also as a ratio. Writes ``benchmarks/results/peers.json`` and
     (one-shot, and with 10 refinement updates) against roboticstoolbox ``ik_LM``,
     pinocchio CLIK, pin-pink and ikpy, plus ruckig's trajectory to each solution
     (:mod:`_peers_ik`; the models are cached under ``benchmarks/.cache/``);
-(c) scaling curves and the solve overhead of issue 11 item 4 (:mod:`_peers_scaling`).
+(c) scaling curves (:mod:`_peers_scaling`);
+overhead: the solve overhead of issue 11 item 4 (:mod:`_peers_scaling`).
+
+``--parts`` runs some parts only; with ``--merge`` their results replace those in the
+existing ``results/peers.json`` and ``.md``, the other parts' kept as they were measured.
 
 A peer that is not installed or crashes is recorded as such; the run goes on.
 ``--quick`` shrinks everything (a smoke run; its figures are not comparable).
@@ -35,6 +39,7 @@ import importlib.metadata  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -45,9 +50,14 @@ import rtla  # noqa: E402
 from _peers_report import figures, markdown  # noqa: E402
 from _report import machine_description, write_report  # noqa: E402
 
-#: Goals per arm in part (a) (issue 11 asks for 100: the CMA-ES sweep and Nelder-Mead
-#: take about 10-20 s per goal on this shared machine, so a full run would take hours).
-GOALS_A = 8
+#: Goals per arm in part (a), as issue 11 asks, for rtla, the minimal PI^BB, L-BFGS-B and
+#: the best CMA-ES sigma0; the sweep over sigma0 (and IPOP) and Nelder-Mead run on the
+#: first SWEEP_GOALS and NELDER_MEAD_GOALS of them (each of their runs takes seconds on
+#: this shared machine).
+GOALS_A = 100
+SWEEP_GOALS = 20
+NELDER_MEAD_GOALS = 10
+RESULTS = Path(__file__).resolve().parent / "results"
 FIGURES = Path(__file__).resolve().parent.parent / "docs" / "figures"
 PEERS = (
     "cma",
@@ -84,13 +94,41 @@ def _json_safe(value):
     return value
 
 
+#: The keys of the report each part writes (what ``--merge`` replaces).
+PART_KEYS = {
+    "overhead": ("solve_overhead",),
+    "c": ("cost_scaling", "solve_scaling", "babbling"),
+    "a": ("optimisers",),
+    "b": ("spatial",),
+}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smoke run: tiny sizes")
-    parser.add_argument("--parts", default="a,b,c", help="comma-separated parts to run")
+    parser.add_argument(
+        "--parts",
+        default="overhead,a,b,c",
+        help="comma-separated parts to run: overhead (issue 11 item 4), a, b, c",
+    )
     parser.add_argument("--goals", type=int, default=None, help="part (a): goals per arm")
+    parser.add_argument(
+        "--sweep-goals", type=int, default=SWEEP_GOALS, help="part (a): goals of the sigma0 sweep"
+    )
+    parser.add_argument(
+        "--nelder-mead-goals", type=int, default=NELDER_MEAD_GOALS, help="part (a): Nelder-Mead"
+    )
+    parser.add_argument(
+        "--merge",
+        action="store_true",
+        help="replace only the parts run in the existing results/peers.json (and .md), "
+        "keeping the others as they were measured",
+    )
     args = parser.parse_args()
     parts = set(args.parts.split(","))
+    unknown = parts - set(PART_KEYS)
+    if unknown:
+        parser.error(f"unknown part(s) {', '.join(sorted(unknown))}; known: {', '.join(PART_KEYS)}")
     quick = args.quick
     started = time.perf_counter()
     report: dict = {
@@ -109,23 +147,46 @@ def main() -> None:
             flush=True,
         )
 
-    order = [p for p in ("c", "a", "b") if p in parts]  # (b) last: its models may be training
-    if "c" in order:  # first: the timings most sensitive to the machine's load
+    runs: dict = {}
+
+    def timed(part: str, run: Callable[[], None]) -> None:
+        """Run one part, noting when, how long and at what load average it ran."""
+        load, begun = os.getloadavg()[0], time.perf_counter()
+        run()
+        runs[part] = {
+            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+            "wall_time_s": time.perf_counter() - begun,
+            "load_average_start": load,
+            "load_average_end": os.getloadavg()[0],
+            "command": " ".join(["benchmarks/bench_peers.py", *sys.argv[1:]]),
+        }
+
+    if "overhead" in parts:  # first: the timings most sensitive to the machine's load
         import _peers_scaling as scaling
 
-        report["solve_overhead"] = scaling.solve_overhead(3 if quick else 20, 2 if quick else 5)
-        log(f"solve overhead: {report['solve_overhead']['ratio_to_inline_yardstick']:.2f}x inline")
-        report["cost_scaling"] = scaling.cost_scaling(1_000 if quick else 10_000)
-        report["solve_scaling"] = scaling.solve_scaling(1 if quick else 3)
-        log("(c) cost and solve scaling done")
-        ray = importlib.util.find_spec("ray") is not None
-        report["babbling"] = scaling.babbling(
-            200 if quick else 1000,
-            (50, 100, 200) if quick else (250, 500, 750, 1000),
-            200 if quick else 1000,
-            ray=ray and not quick,
-        )
-        log("(c) babbling done")
+        def overhead() -> None:
+            report["solve_overhead"] = scaling.solve_overhead(3 if quick else 20, 2 if quick else 7)
+            ratio = report["solve_overhead"]["ratio_to_inline_yardstick"]
+            log(f"solve overhead: {ratio:.2f}x inline")
+
+        timed("overhead", overhead)
+    if "c" in parts:
+        import _peers_scaling as scaling
+
+        def part_c() -> None:
+            report["cost_scaling"] = scaling.cost_scaling(1_000 if quick else 10_000)
+            report["solve_scaling"] = scaling.solve_scaling(1 if quick else 3)
+            log("(c) cost and solve scaling done")
+            ray = importlib.util.find_spec("ray") is not None
+            report["babbling"] = scaling.babbling(
+                200 if quick else 1000,
+                (50, 100, 200) if quick else (250, 500, 750, 1000),
+                200 if quick else 1000,
+                ray=ray and not quick,
+            )
+            log("(c) babbling done")
+
+        timed("c", part_c)
     if "a" in parts:
         import _peers_optim as optim
 
@@ -134,25 +195,58 @@ def main() -> None:
             if not quick
             else {k: optim.ARMS[k] for k in ("planar 3-DOF", "panda (7-DOF)")}
         )
-        n_goals = args.goals or (1 if quick else GOALS_A)
-        report["optimisers"] = optim.optimisers(n_goals, arms, log)
-    if "b" in parts:
+        n_goals = args.goals or (2 if quick else GOALS_A)
+
+        def part_a() -> None:
+            report["optimisers"] = optim.optimisers(
+                n_goals,
+                arms,
+                log,
+                sweep_goals=1 if quick else args.sweep_goals,
+                nelder_mead_goals=1 if quick else args.nelder_mead_goals,
+            )
+
+        timed("a", part_a)
+    if "b" in parts:  # last: its models may be training
         import _peers_ik as ik
 
         if quick:
             ik.ROBOTS = ("panda",)
-        report["spatial"] = ik.spatial(
-            30 if quick else 1000, 5 if quick else 100, 100 if quick else 6000, log
-        )
+
+        def part_b() -> None:
+            report["spatial"] = ik.spatial(
+                30 if quick else 1000, 5 if quick else 100, 100 if quick else 6000, log
+            )
+
+        timed("b", part_b)
     report["load_average_end"] = os.getloadavg()
     report["wall_time_s"] = time.perf_counter() - started
+    report["part_runs"] = runs
+    name = "peers_quick" if quick else "peers"
+    if args.merge:
+        report = merged(RESULTS / f"{name}.json", report, parts)
     report = _json_safe(report)
     FIGURES.mkdir(parents=True, exist_ok=True)
     written = figures(report, FIGURES) if not quick else []
     report["figures"] = [str(p.relative_to(FIGURES.parent.parent)) for p in written]
-    name = "peers_quick" if quick else "peers"
     write_report(name, report, markdown(report))
     print(json.dumps({"wall_time_s": report["wall_time_s"]}))
+
+
+def merged(path: Path, new: dict, parts: set[str]) -> dict:
+    """The report at ``path`` with the results of ``parts`` replaced by ``new``'s (the
+    other parts' results, load averages and run notes kept as they were)."""
+    old = json.loads(path.read_text()) if path.exists() else {}
+    out = {**old, "machine": new["machine"], "versions": new["versions"], "quick": new["quick"]}
+    for part in parts:
+        for key in PART_KEYS[part]:
+            if key in new:
+                out[key] = new[key]
+    out["part_runs"] = {**old.get("part_runs", {}), **new["part_runs"]}
+    out["load_by_part"] = {**old.get("load_by_part", {}), **new["load_by_part"]}
+    for key in ("load_average_start", "load_average_end", "wall_time_s"):
+        out.setdefault(key, new[key])
+    return out
 
 
 if __name__ == "__main__":
