@@ -214,8 +214,13 @@ class ClosedFormCost:
         ``(p, S)``, one column per theta (``start=None``: all zeros): what
         :func:`rtla.solve` calls every update, its rows laid out once (the same values
         as :meth:`evaluate`)."""
-        flat, layout, lead = _flat(thetas, self.n_joints)
         n, weights = self.n_joints, self.weights
+        lead = thetas.shape[:-2]
+        swapped = thetas.swapaxes(-1, -2)
+        if swapped.flags.c_contiguous and not thetas.flags.c_contiguous:  # as _flat
+            flat, layout = swapped.reshape(-1, thetas.shape[-2] * n), 1
+        else:
+            flat, layout = thetas.reshape(-1, thetas.shape[-2] * n), 0
         if (
             not lead
             or self.position_limits is not None

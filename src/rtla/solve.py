@@ -20,6 +20,9 @@ from rtla.pibb import PIBB, PIBBSettings
 from rtla.restarts import best_candidates, restart_means
 from rtla.task import ReachTask
 
+#: The default settings, built (and validated) once.
+_DEFAULTS = PIBBSettings()
+
 #: Called after every update with (update index, number of tasks still running).
 ProgressCallback = Callable[[int, int], None]
 
@@ -129,7 +132,8 @@ def solve(
         pibb_settings["initial_covariance"], initial_covariance = initial_covariance, None
     if settings is not None and pibb_settings:
         raise ConfigurationError("give either settings= or keyword PI^BB settings, not both")
-    settings = settings if settings is not None else PIBBSettings.from_kwargs(**pibb_settings)
+    if settings is None:  # the defaults are validated once (a frozen dataclass)
+        settings = PIBBSettings.from_kwargs(**pibb_settings) if pibb_settings else _DEFAULTS
     if len(task.task_shape) > 1:
         raise ConfigurationError(f"solve() takes one task or a 1-D batch, got {task.task_shape}")
     single = task.task_shape == ()
