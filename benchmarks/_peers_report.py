@@ -306,7 +306,7 @@ def markdown(report: dict) -> str:
     runs = report.get("part_runs", {})
     if runs:
         lines += [
-            "Runs of single parts (`--parts ... --merge`; the other parts are from the run above):",
+            "Parts run since (`--parts ... --merge`; a part not listed is from the run above):",
             "",
             *[
                 f"- {part}: `{r['command']}`, {r['date']}, {r['wall_time_s'] / 60:.1f} min, "

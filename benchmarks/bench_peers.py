@@ -103,6 +103,10 @@ PART_KEYS = {
 }
 
 
+#: How each part's notes in ``load_by_part`` begin (see ``log`` in :func:`main`).
+PART_LOG_PREFIX = {"overhead": "solve overhead", "c": "(c)", "a": "(a)", "b": "(b)"}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smoke run: tiny sizes")
@@ -165,7 +169,9 @@ def main() -> None:
         import _peers_scaling as scaling
 
         def overhead() -> None:
-            report["solve_overhead"] = scaling.solve_overhead(3 if quick else 20, 2 if quick else 7)
+            report["solve_overhead"] = scaling.solve_overhead(
+                3 if quick else 20, 2 if quick else 15
+            )
             ratio = report["solve_overhead"]["ratio_to_inline_yardstick"]
             log(f"solve overhead: {ratio:.2f}x inline")
 
@@ -243,7 +249,9 @@ def merged(path: Path, new: dict, parts: set[str]) -> dict:
             if key in new:
                 out[key] = new[key]
     out["part_runs"] = {**old.get("part_runs", {}), **new["part_runs"]}
-    out["load_by_part"] = {**old.get("load_by_part", {}), **new["load_by_part"]}
+    rerun = tuple(PART_LOG_PREFIX[part] for part in parts)  # their old load notes go
+    kept = {k: v for k, v in old.get("load_by_part", {}).items() if not k.startswith(rerun)}
+    out["load_by_part"] = {**kept, **new["load_by_part"]}
     for key in ("load_average_start", "load_average_end", "wall_time_s"):
         out.setdefault(key, new[key])
     return out
