@@ -24,6 +24,7 @@ its B x B block.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -38,12 +39,22 @@ def cost_weights(costs: np.ndarray, eliteness: float) -> np.ndarray:
     Costs are normalised to ``[0, 1]`` per row; ``w = exp(-h c)``. A row of equal
     costs gets equal weights.
     """
-    # the ufuncs' own reductions: the same sums as ndarray.min/max/sum, less call overhead
+    # the ufuncs' own reductions: the same sums as ndarray.min/max/sum, less call
+    # overhead; in place on one temporary (this runs every update)
     low = np.minimum.reduce(costs, axis=-1, keepdims=True)
-    span = np.maximum.reduce(costs, axis=-1, keepdims=True) - low
-    normalised = np.divide(costs - low, span, out=np.zeros(costs.shape), where=span > 0)
-    weights = np.exp(-eliteness * normalised)
-    return weights / np.add.reduce(weights, axis=-1, keepdims=True)
+    span = np.maximum.reduce(costs, axis=-1, keepdims=True)
+    span -= low
+    weights = np.subtract(costs, low, dtype=float)
+    # a row of equal costs is all zeros here, and stays so
+    if span.size == 1:  # one task: one test in Python instead of a masked division
+        if span.item() > 0:
+            weights /= span
+    else:
+        np.divide(weights, span, out=weights, where=span > 0)
+    weights *= -eliteness
+    np.exp(weights, out=weights)
+    weights /= np.add.reduce(weights, axis=-1, keepdims=True)
+    return weights
 
 
 class PIBB:
@@ -116,11 +127,15 @@ class PIBB:
         self._set_covariance(np.asarray(covariance, dtype=float))
         self.updates_done = np.zeros(self.n_tasks, dtype=int)
         self.active = np.ones(self.n_tasks, dtype=bool)
-        self._pending: tuple[np.ndarray, np.ndarray] | None = None
+        # (task index, offsets, and for a diagonal covariance the (2, ...) buffer of the
+        # offsets and their squares, which tell() weights in one pass)
+        self._pending: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None = None
 
     # ------------------------------------------------------------------ views
     def _to_theta(self, internal: np.ndarray) -> np.ndarray:
         """(..., groups, size) -> (..., B, N)."""
+        if self._groups == self.n_joints:  # (..., N, B) already
+            return internal.swapaxes(-1, -2)
         lead = internal.shape[:-2]
         return internal.reshape(*lead, self.n_joints, self.n_basis).swapaxes(-1, -2)
 
@@ -148,7 +163,7 @@ class PIBB:
         """Largest eigenvalue of each joint's B x B covariance block, ``(G, N)``
         (``(N,)`` for a single task)."""
         if self._diagonal:
-            magnitude = self._covariance.max(axis=-1)
+            magnitude = np.maximum.reduce(self._covariance, axis=-1)
         elif self.settings.structure == "per_joint":
             magnitude = self._eigenvalues.max(axis=-1)
         else:
@@ -173,7 +188,15 @@ class PIBB:
             return 0.0
         fraction = np.minimum(np.asarray(updates, dtype=float) / s.updates, 1.0)
         ratio = s.final_min_eigenvalue / s.min_eigenvalue
-        return (s.min_eigenvalue * ratio**fraction)[:, None, None]
+        floor = np.minimum(s.min_eigenvalue * ratio**fraction, s.max_eigenvalue)
+        return floor[:, None, None]
+
+    def _updates_after(self, where: Any) -> np.ndarray | None:
+        """The update counts of tasks ``where`` after this update, for :meth:`_floor`
+        (``None`` when the floor does not depend on them)."""
+        if self.settings.final_min_eigenvalue is None:
+            return None
+        return self.updates_done[where] + 1
 
     def _set_covariance(
         self, covariance: np.ndarray, index: Any = slice(None), updates: np.ndarray | None = None
@@ -181,12 +204,14 @@ class PIBB:
         s = self.settings
         floor = self._floor(updates)
         if self._diagonal:
-            largest = np.maximum.reduce(covariance, axis=-1, keepdims=True)
-            top = np.minimum(largest, s.max_eigenvalue)
-            low = np.maximum(floor, s.min_relative_eigenvalue * top)
-            # = np.clip(covariance, low, max_eigenvalue) for finite values, without its
-            # wrappers (this runs every update)
-            bounded = np.minimum(np.maximum(covariance, low), s.max_eigenvalue)
+            # = np.clip(covariance, low, max_eigenvalue) without its wrappers (this runs
+            # every update): the ceiling first, so that a block's largest value is its
+            # top eigenvalue; then the floor, which is <= the ceiling
+            bounded = np.minimum(covariance, s.max_eigenvalue)
+            low = np.maximum.reduce(bounded, axis=-1, keepdims=True)
+            low *= s.min_relative_eigenvalue
+            np.maximum(low, floor, out=low)
+            np.maximum(bounded, low, out=bounded)
             if isinstance(index, slice):
                 self._covariance = bounded
                 self._factor = np.sqrt(bounded)
@@ -223,16 +248,18 @@ class PIBB:
         every = index.size == self.n_tasks  # no fancy-indexed copies then
         factor = self._factor if every else self._factor[index]
         mean = self._mean if every else self._mean[index]
-        noise = self.rng.standard_normal((index.size, k, self._groups, self._size))
+        shape = (index.size, k, self._groups, self._size)
+        pair = None
         if self._diagonal:
-            noise *= factor[:, None]
-            offsets = noise
+            pair = np.empty((2, *shape))  # the offsets, then room for their squares
+            offsets = self.rng.standard_normal(shape, out=pair[0])
+            offsets *= factor[:, None]
         else:
-            offsets = np.einsum("gqij,gkqj->gkqi", factor, noise)
+            offsets = np.einsum("gqij,gkqj->gkqi", factor, self.rng.standard_normal(shape))
         if self.settings.include_mean:
             offsets[:, 0] = 0.0
         samples = mean[:, None] + offsets
-        self._pending = (index, offsets)
+        self._pending = (index, offsets, pair)
         thetas = self._to_theta(samples)
         return thetas[0] if self.single else thetas
 
@@ -249,33 +276,46 @@ class PIBB:
         """
         if self._pending is None:
             raise RuntimeError("tell() needs a preceding ask()")
-        index, offsets = self._pending
+        index, offsets, pair = self._pending
         self._pending = None
         costs = np.asarray(costs, dtype=float).reshape(index.size, self.settings.rollouts)
-        if not np.isfinite(costs).all():
+        # a finite sum has finite terms (NaN and inf propagate); only an overflowing sum
+        # of finite costs needs the elementwise test
+        if not math.isfinite(np.add.reduce(costs, axis=None)) and not np.isfinite(costs).all():
             raise ValueError("costs must be finite")
         if keep is not None:
             keep = np.asarray(keep, dtype=bool)
             if not keep.all():  # no fancy-indexed copies when every asked task is kept
                 index, offsets, costs = index[keep], offsets[keep], costs[keep]
+                pair = None if pair is None else pair[:, keep]
         if index.size == 0:
             return
         # Every task asked and kept: a slice, so no fancy-indexed copy of mean/covariance.
         where = slice(None) if index.size == self.n_tasks else index
         weights = cost_weights(costs, self.settings.eliteness)
-        self._mean[where] += np.einsum("gk,gkqi->gqi", weights, offsets)
         mode = self.settings.covariance
+        updated = None
+        if mode == "adapt" and pair is not None:  # diagonal: mean and variances at once
+            np.square(pair[0], out=pair[1])
+            step, updated = np.einsum("gk,pgkqi->pgqi", weights, pair)
+        else:
+            step = np.einsum("gk,gkqi->gqi", weights, offsets)
+        if isinstance(where, slice):  # in place, without writing the view back
+            self._mean += step
+        else:
+            self._mean[where] += step
         if mode == "adapt":
-            if self._diagonal:
-                updated = np.einsum("gk,gkqi->gqi", weights, offsets**2)
-            else:
+            if updated is None:
                 updated = np.einsum("gk,gkqi,gkqj->gqij", weights, offsets, offsets)
-            self._set_covariance(updated, where, self.updates_done[where] + 1)
+            self._set_covariance(updated, where, self._updates_after(where))
         elif mode == "decay":
             self._set_covariance(
-                self._covariance[where] * self.settings.decay, where, self.updates_done[where] + 1
+                self._covariance[where] * self.settings.decay, where, self._updates_after(where)
             )
-        self.updates_done[where] += 1
+        if isinstance(where, slice):
+            self.updates_done += 1
+        else:
+            self.updates_done[where] += 1
 
     def stop(self, mask: np.ndarray) -> None:
         """Deactivate tasks (boolean mask or indices over all G tasks)."""

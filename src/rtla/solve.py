@@ -20,6 +20,9 @@ from rtla.pibb import PIBB, PIBBSettings
 from rtla.restarts import best_candidates, restart_means
 from rtla.task import ReachTask
 
+#: The default settings, built (and validated) once.
+_DEFAULTS = PIBBSettings()
+
 #: Called after every update with (update index, number of tasks still running).
 ProgressCallback = Callable[[int, int], None]
 
@@ -129,7 +132,8 @@ def solve(
         pibb_settings["initial_covariance"], initial_covariance = initial_covariance, None
     if settings is not None and pibb_settings:
         raise ConfigurationError("give either settings= or keyword PI^BB settings, not both")
-    settings = settings if settings is not None else PIBBSettings.from_kwargs(**pibb_settings)
+    if settings is None:  # the defaults are validated once (a frozen dataclass)
+        settings = PIBBSettings.from_kwargs(**pibb_settings) if pibb_settings else _DEFAULTS
     if len(task.task_shape) > 1:
         raise ConfigurationError(f"solve() takes one task or a 1-D batch, got {task.task_shape}")
     single = task.task_shape == ()
@@ -158,9 +162,8 @@ def solve(
         "cost": np.full((records, n_tasks), np.nan),
         "distance_m": np.full((records, n_tasks), np.nan),
         "exploration": np.full((records, n_tasks, n), np.nan),
-        "rollouts": np.full((records, n_tasks), np.nan),
     }
-    rollouts = np.zeros(n_tasks)
+    spent = [0]  # roll-outs of each running task after each record (shared by all)
     last_record = np.zeros(n_tasks, dtype=int)
     final = {
         "cost": np.zeros(n_tasks),
@@ -173,6 +176,10 @@ def solve(
 
     sub, running = batch, n_tasks  # the running tasks' view, rebuilt when one stops
     every = np.arange(n_tasks)
+    evaluators: dict[int, Callable[[np.ndarray], dict[str, np.ndarray]]] = {}
+    last, include_mean, radius = settings.updates, settings.include_mean, task.radius
+    cost_history, distance_history = history["cost"], history["distance_m"]
+    exploration_history = history["exploration"]
     for update in range(records):
         if running == n_tasks:
             index: Any = every
@@ -182,35 +189,39 @@ def solve(
             if index.size == 0:
                 break
             if index.size != sub.task_shape[0]:
-                sub = batch.subset(index)
-        exploration = optimiser.exploration()[where]
-        if update < settings.updates:
-            samples = optimiser.ask()
-            evaluated = samples
-            if not settings.include_mean:
+                sub, evaluators = batch.subset(index), {}
+        exploration = optimiser.exploration()
+        if update < last:
+            evaluated = optimiser.ask()
+            if not include_mean:
                 mean = optimiser.task_means(where)[:, None]
-                evaluated = np.concatenate([mean, samples], axis=1)
-            outcome = sub.evaluate_brief(evaluated)
-            mean_cost, mean_distance = outcome["cost"][:, 0], outcome["distance"][:, 0]
-            rollouts[where] += evaluated.shape[1]
+                evaluated = np.concatenate([mean, evaluated], axis=1)
         else:
-            outcome = sub.evaluate_brief(optimiser.task_means(where)[:, None])
-            mean_cost, mean_distance = outcome["cost"][:, 0], outcome["distance"][:, 0]
-            rollouts[where] += 1
-        history["cost"][update, where] = mean_cost
-        history["distance_m"][update, where] = mean_distance
-        history["exploration"][update, where] = exploration
-        history["rollouts"][update, where] = rollouts[where]
-        last_record[where] = update
+            evaluated = optimiser.task_means(where)[:, None]
+        samples = evaluated.shape[1]
+        if samples not in evaluators:  # start and goal laid out once per set of tasks
+            evaluators[samples] = sub.brief_evaluator((samples,))
+        outcome = evaluators[samples](evaluated)
+        mean_cost, mean_distance = outcome["cost"][:, 0], outcome["distance"][:, 0]
+        spent.append(spent[-1] + samples)
+        cost_history[update, where] = mean_cost
+        distance_history[update, where] = mean_distance
+        exploration_history[update, where] = exploration[where]
 
-        finished = (np.ones if update >= settings.updates else np.zeros)(index.size, dtype=bool)
-        if settings.stop_on_success:
-            finished |= mean_distance < task.radius
+        finished: Any = None  # nothing can finish: no mask to build and test
+        if update >= last:
+            finished = np.ones(index.size, dtype=bool)
+        elif settings.stop_on_success:
+            finished = mean_distance < radius
         if plateau and update >= plateau:
-            before = history["cost"][update - plateau, where]
-            finished |= (before - mean_cost) <= settings.plateau_tolerance * np.abs(before)
-        if finished.any():
+            before = cost_history[update - plateau, where]
+            stalled = (before - mean_cost) <= settings.plateau_tolerance * np.abs(before)
+            finished = stalled if finished is None else finished | stalled
+        if finished is not None and not finished.any():
+            finished = None
+        if finished is not None:
             done = index[finished]
+            last_record[done] = update
             theta_out[done] = optimiser.task_means(done)
             final["cost"][done] = mean_cost[finished]
             final["distance"][done] = mean_distance[finished]
@@ -218,16 +229,19 @@ def solve(
                 final[key][done] = outcome[key][:, 0][finished]
             optimiser.stop(done)
             running -= done.size
-        if update < settings.updates:
+        if update < last:
             optimiser.tell(
-                outcome["cost"][:, 1:] if not settings.include_mean else outcome["cost"],
-                keep=~finished,
+                outcome["cost"] if include_mean else outcome["cost"][:, 1:],
+                keep=None if finished is None else ~finished,
             )
         if progress is not None:
             progress(update, running)
 
     used = int(last_record.max()) + 1
     history = {key: value[:used] for key, value in history.items()}
+    recorded = np.arange(used)[:, None] <= last_record  # (records, G): task still running
+    spent_by_record = np.array(spent[1 : used + 1], dtype=float)[:, None]
+    history["rollouts"] = np.where(recorded, spent_by_record, np.nan)
     success = final["distance"] < task.radius
     result = SolveResult(
         theta=theta_out,
