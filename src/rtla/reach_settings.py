@@ -55,6 +55,8 @@ class ReachSettings:
         Accept goals outside the reachable set (the optimiser then gets as close
         as it can); by default such a goal is an error.
 
+    Notes
+    -----
     See :class:`rtla.cost.CostWeights` for what the weights' defaults mean.
     """
 
