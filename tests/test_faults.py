@@ -175,7 +175,9 @@ def test_sigint_sigterm_sigkill_at_random_moments_then_resume_equals_an_uninterr
     # the run before the last signal, a slow one still gets it mid-chunk.
     windows = ((0.05, 0.2), (0.25, 0.4), (0.45, 0.6))
     moments = [int(rng.uniform(low, high) * GOALS) for low, high in windows]
-    for how, moment in zip(("SIGINT to the group (Ctrl-C)", "SIGTERM", "SIGKILL"), moments):
+    for how, moment in zip(
+        ("SIGINT to the group (Ctrl-C)", "SIGTERM", "SIGKILL"), moments, strict=True
+    ):
         process = _start([*BABBLE, "--out", str(out), "--resume"])
         _wait_for_progress(process, store, max(done, moment))
         time.sleep(float(rng.uniform(0.0, 0.05)))

@@ -9,15 +9,18 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 
 from rtla.arms.base import Arm
+from rtla.execute.batch import executable_reaches
 from rtla.execute.dynamics import InverseDynamics
-from rtla.execute.plan import DEFAULT_CONTROL_RATE_HZ, ExecutableReach, executable_reach
-from rtla.rollout.base import Rollout
+from rtla.execute.plan import DEFAULT_CONTROL_RATE_HZ, ExecutableReach
+from rtla.rollout.base import Rollout, Trajectory
 from rtla.rollout.closed_loop import ClosedLoopRun, closed_loop_reaches
+from rtla.rollout.kinematic import ClosedFormRollout
 from rtla.rtm.base import ReachTaskModel
 from rtla.task import ReachTask
 
@@ -105,26 +108,39 @@ class Predictions:
         """Each predicted reach made executable (:func:`rtla.execute.executable_reach`):
         at the model's duration, a given one, or per goal the shortest safe one
         (``duration="auto"``), resampled at the control rate with its limits judged
-        (those of ``arm``: the task's arm with other limits, e.g. ``--limits``)."""
+        (those of ``arm``: the task's arm with other limits, e.g. ``--limits``).
+        Computed for all goals at once (:func:`rtla.execute.batch.executable_reaches`),
+        equal to the goal-at-a-time results bit for bit."""
         arm = self.task.arm if arm is None else arm
-        settings = self.task.settings
-        return [
-            executable_reach(
-                arm,
-                settings,
-                self.task.start[i],
-                self.thetas[i],
-                duration=duration,
-                control_rate_hz=control_rate_hz,
-                dynamics=dynamics,
-                self_collision=self_collision,
-            )
-            for i in range(len(self.thetas))
-        ]
+        starts = np.broadcast_to(self.task.start, (len(self.thetas), self.task.n_joints))
+        return executable_reaches(
+            arm,
+            self.task.settings,
+            starts,
+            self.thetas,
+            duration=duration,
+            control_rate_hz=control_rate_hz,
+            dynamics=dynamics,
+            self_collision=self_collision,
+        )
 
     def trajectory_table(self, index: int) -> tuple[list[str], np.ndarray]:
-        """The roll-out of goal ``index`` as a table (the columns of ``trajectory.csv``)."""
-        return self.task.subset(index).trajectory(self.thetas[index]).table()
+        """The roll-out of goal ``index`` as a table (the columns of ``trajectory.csv``).
+
+        With the kinematic closed form, the roll-outs of every goal are computed once
+        (the same numbers as goal by goal); a simulator rolls out goal ``index`` alone."""
+        batch = self._closed_form_trajectories
+        if batch is None:
+            return self.task.subset(index).trajectory(self.thetas[index]).table()
+        return Trajectory(batch.t, batch.q[index], batch.qd[index], batch.qdd[index]).table()
+
+    @cached_property
+    def _closed_form_trajectories(self) -> Trajectory | None:
+        """Every goal's kinematic roll-out ``(G, M + 1, N)`` (None for a simulator)."""
+        if not isinstance(self.task.rollout, ClosedFormRollout) or self.thetas.ndim != 3:
+            return None
+        starts = np.broadcast_to(self.task.start, (len(self.thetas), self.task.n_joints))
+        return self.task.rollout.trajectory(self.thetas, starts)
 
 
 def predict_reaches(

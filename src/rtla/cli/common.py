@@ -159,7 +159,30 @@ def check_output_directory(out: Path | None) -> None:
 
 
 def to_jsonable(value: Any) -> Any:
-    """Convert numpy values (recursively) to plain JSON types; non-finite floats to None."""
+    """Convert numpy values (recursively) to plain JSON types; non-finite floats to None.
+
+    The common types are told apart by ``type`` first (the records of ``rtla predict``
+    are converted once per goal, millions of times for a large goals file); a numpy
+    array of integers, or of floats that are all finite, is converted by one
+    ``tolist``."""
+    kind = type(value)
+    if kind is float:
+        return value if math.isfinite(value) else None
+    if kind is str or kind is int or kind is bool or value is None:
+        return value
+    if kind is dict:
+        return {k if type(k) is str else str(k): to_jsonable(v) for k, v in value.items()}
+    if kind is list or kind is tuple:
+        return [to_jsonable(v) for v in value]
+    if kind is np.ndarray and (
+        value.dtype.kind in "iub" or (value.dtype.kind == "f" and np.isfinite(value).all())
+    ):
+        return value.tolist()
+    return _to_jsonable(value)
+
+
+def _to_jsonable(value: Any) -> Any:
+    """:func:`to_jsonable` of any other value (subclasses, non-finite arrays, ...)."""
     if isinstance(value, dict):
         return {str(k): to_jsonable(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
@@ -176,6 +199,26 @@ def to_jsonable(value: Any) -> Any:
     if isinstance(value, Path):
         return str(value)
     return value
+
+
+def json_text(value: Any) -> str:
+    """``json.dumps(to_jsonable(value))``, faster: the value is encoded as it is, numpy
+    values converted as the encoder meets them (one ``tolist`` per array); only a value
+    holding a non-finite float is converted by :func:`to_jsonable` first (to ``null``).
+    Equal to ``json.dumps(to_jsonable(value))`` for every value whose dictionary keys
+    are strings (those of every rtla report)."""
+    try:
+        return json.dumps(value, allow_nan=False, default=_plain)
+    except ValueError:  # a non-finite float: to_jsonable turns it into null
+        return json.dumps(to_jsonable(value))
+
+
+def _plain(value: Any) -> Any:
+    """What the JSON encoder cannot encode itself, as :func:`to_jsonable` has it."""
+    converted = to_jsonable(value)
+    if converted is value:  # not something to_jsonable converts: json's own refusal
+        raise TypeError(f"Object of type {type(value).__name__} is not JSON serializable")
+    return converted
 
 
 def print_json(payload: dict[str, Any]) -> None:

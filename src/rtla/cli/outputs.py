@@ -15,7 +15,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from rtla.cli.common import to_jsonable
+from rtla.cli.common import json_text, to_jsonable
 
 
 class CsvStream:
@@ -66,7 +66,7 @@ class JsonListStream:
 
     def add(self, item: dict[str, Any]) -> None:
         """Append one item to the list."""
-        self._emit(("," if self.count else "") + "\n" + json.dumps(to_jsonable(item)))
+        self._emit(("," if self.count else "") + "\n" + json_text(item))
         self.count += 1
 
     def close(self, tail: dict[str, Any]) -> None:

@@ -160,6 +160,14 @@ def path_report(
     proxy = CapsuleModel.for_arm(arm) if prefilter else None
     if proxy is not None and not proxy.blind_pairs:  # the proxy covers every checked pair
         candidates = np.flatnonzero(proxy.clearance(q) <= 0.0)
+    return _exact_report(checker, t, q, candidates)
+
+
+def _exact_report(
+    checker: SelfCollisionChecker, t: np.ndarray, q: np.ndarray, candidates: np.ndarray
+) -> dict[str, Any]:
+    """The report of the path ``q`` ``(K, N)`` checked exactly at ``candidates`` (the
+    samples the capsule proxy does not prove clear)."""
     collision = None
     hits = checker.collides(q[candidates]) if len(candidates) else np.zeros(0, dtype=bool)
     if np.any(hits):
@@ -181,11 +189,39 @@ def path_report(
     }
 
 
+def path_reports(arm: Arm, t: np.ndarray, q: np.ndarray) -> list[dict[str, Any]]:
+    """:func:`path_report` of each of G paths ``q`` ``(G, K, N)`` at times ``t``
+    ``(K,)``, equal to it path by path: the arm's support is asked once, and the
+    capsule prefilter runs over the samples of every path at once; the exact check
+    runs per path, at the samples the prefilter does not prove clear."""
+    q = check_joint_vector(q, arm.n_joints, arm.name).reshape(-1, *np.shape(q)[-2:])
+    t = np.asarray(t, dtype=float).reshape(-1)
+    if t.shape[0] != q.shape[1]:
+        raise ConfigurationError(f"paths have {q.shape[1]} configurations but {t.shape[0]} times")
+    reason = collision_unsupported(arm)
+    if reason is not None:
+        unsupported = {
+            "self_collision_free": True,
+            "first_collision": None,
+            "checked": False,
+            "reason": reason,
+        }
+        return [dict(unsupported) for _ in range(q.shape[0])]
+    checker = SelfCollisionChecker.for_arm(arm)
+    proxy = CapsuleModel.for_arm(arm)
+    if proxy.blind_pairs:  # the proxy does not cover every checked pair: check all samples
+        every = np.arange(q.shape[1])
+        return [_exact_report(checker, t, path, every) for path in q]
+    unclear = proxy.clearance(q) <= 0.0  # (G, K)
+    return [_exact_report(checker, t, path, np.flatnonzero(unclear[g])) for g, path in enumerate(q)]
+
+
 __all__ = [
     "DEFAULT_WEIGHT",
     "between_steps",
     "collision_cost_term",
     "collision_unsupported",
     "path_report",
+    "path_reports",
     "resample_linear",
 ]

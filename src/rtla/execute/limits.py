@@ -184,4 +184,127 @@ def check_limits(
     return LimitReport(reports)
 
 
-__all__ = ["TOLERANCE", "KindReport", "LimitReport", "Violation", "check_limits"]
+def check_limits_batch(
+    t: np.ndarray,
+    q: np.ndarray,
+    qd: np.ndarray,
+    qdd: np.ndarray,
+    jerk: np.ndarray,
+    tau: np.ndarray | None,
+    limits: JointLimits,
+    joint_names: tuple[str, ...] = (),
+    tolerance: float = TOLERANCE,
+) -> list[LimitReport]:
+    """:func:`check_limits` of G trajectories on one time grid ``t`` ``(S,)`` at once.
+
+    ``q``, ``qd``, ``qdd``, ``jerk`` (and ``tau`` or ``None``) are ``(S, G, N)``;
+    returns G reports, each equal to ``check_limits`` of that goal's trajectory. The
+    margins and excesses are computed element by element over all goals; a kind
+    without a finite bound gives one unchecked report for every goal; violations
+    are looked up only for the goals that have some.
+    """
+    count, n = q.shape[1], q.shape[-1]
+    if limits.n_joints != n:
+        raise ValueError(f"limits for {limits.n_joints} joints, trajectories of {n}")
+    names = tuple(joint_names) or tuple(f"q{j + 1}" for j in range(n))
+    per_kind: dict[str, list[KindReport]] = {}
+    low, high = limits.position[:, 0], limits.position[:, 1]
+    if np.isfinite(limits.position).any():
+        below, above = low - q, q - high
+        per_kind["position"] = _kind_reports(
+            "position",
+            np.maximum(below, above) - tolerance,
+            np.minimum(q - low, high - q),
+            q,
+            lambda: np.broadcast_to(np.where(below > above, low, high), q.shape),
+            t,
+            names,
+        )
+    samples = {"velocity": qd, "acceleration": qdd, "jerk": jerk, "effort": tau}
+    for kind in LIMIT_KINDS[1:]:
+        values = samples[kind]
+        bound = np.asarray(getattr(limits, kind), dtype=float)
+        if values is None or not np.isfinite(bound).any():
+            continue  # no finite bound: every margin is inf, the kind is not checked
+        magnitude = np.abs(values)
+        margin = np.where(np.isfinite(bound), 1.0 - magnitude / bound, np.inf)
+        excess = magnitude - bound * (1.0 + tolerance)
+        per_kind[kind] = _kind_reports(
+            kind,
+            np.where(np.isfinite(bound), excess, -np.inf),
+            margin,
+            values,
+            lambda values=values, bound=bound: np.where(values < 0, -bound, bound),
+            t,
+            names,
+        )
+    unchecked = {kind: KindReport(kind, False, True, None) for kind in LIMIT_KINDS}
+    return [
+        LimitReport(
+            {
+                kind: per_kind[kind][g] if kind in per_kind else unchecked[kind]
+                for kind in LIMIT_KINDS
+            }
+        )
+        for g in range(count)
+    ]
+
+
+def _kind_reports(
+    kind: str,
+    excess: np.ndarray,
+    margin: np.ndarray,
+    values: np.ndarray,
+    limit_of: Any,
+    t: np.ndarray,
+    names: tuple[str, ...],
+) -> list[KindReport]:
+    """:func:`_kind_report` of each of G trajectories (``(S, G, N)`` arrays);
+    ``limit_of()`` gives the limit at every sample, asked only when one is violated."""
+    count = excess.shape[1]
+    bounded = np.asarray(np.isfinite(margin).any(axis=(0, 2)))
+    worst = np.asarray(margin.min(axis=(0, 2)))
+    bad = excess > 0
+    bad_joints = np.asarray(bad.any(axis=0))  # (G, N)
+    violating = np.asarray(bad.any(axis=2).sum(axis=0))
+    limit_values = limit_of() if bad_joints.any() else None
+    reports = []
+    for g in range(count):
+        if not bounded[g]:
+            reports.append(KindReport(kind, False, True, None))
+            continue
+        violations = []
+        for joint in np.flatnonzero(bad_joints[g]):
+            assert limit_values is not None
+            sample = int(np.argmax(excess[:, g, joint]))
+            violations.append(
+                Violation(
+                    kind,
+                    int(joint) + 1,
+                    names[joint],
+                    float(t[sample]),
+                    float(values[sample, g, joint]),
+                    float(limit_values[sample, g, joint]),
+                )
+            )
+        reports.append(
+            KindReport(
+                kind,
+                True,
+                not violations,
+                _finite(float(worst[g])),
+                int(violating[g]),
+                tuple(violations),
+            )
+        )
+    return reports
+
+
+__all__ = [
+    "TOLERANCE",
+    "KindReport",
+    "LimitReport",
+    "Violation",
+    "check_limits",
+    "check_limits_batch",
+]
