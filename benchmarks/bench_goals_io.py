@@ -3,18 +3,23 @@
 Run from the repository root::
 
     .venv/bin/python benchmarks/bench_goals_io.py [--evaluate-rows 500000,1000000,5000000]
-        [--predict-rows 1000,2000,4000]
+        [--predict-rows 1000,4000,8000] [--predict-json-rows 10000,100000,1000000,5000000]
+        [--keep]
 
 Trains a small nearest-neighbour model (planar 3-link arm, 60 babbled goals), writes
 goals files of the given sizes (x, y uniform over the reachable set), runs each
-command as a child process (``--json`` to /dev/null, ``--out`` a fresh folder) and
-reads its peak resident memory from ``os.wait4`` (the child's own ``ru_maxrss``)
-and its wall time. ``evaluate`` runs ``--no-scratch --no-plots`` (one-shot: the
-solve from scratch is PI^BB per goal, which the file size does not change).
-``predict`` makes every reach executable and writes it out per goal (one
-trajectory each, about 4 ms of CPU per goal), so it is measured on smaller files
-(5 million rows would take hours); its peak memory is the point (flat in the rows:
-the file is streamed 1,024 goals at a time).
+command as a child process and reads its peak resident memory from ``os.wait4`` (the
+child's own ``ru_maxrss``), its CPU time and its wall time, with the load average
+before each run. ``evaluate`` runs ``--json`` to /dev/null, ``--out`` a fresh folder,
+``--no-scratch --no-plots`` (one-shot: the solve from scratch is PI^BB per goal, which
+the file size does not change). ``predict`` runs two ways: ``--predict-rows`` with
+``--out`` a fresh folder (one trajectory CSV per goal, ``predictions.json``) and
+``--no-plots`` (the animations of the first 8 goals are a fixed cost), and
+``--predict-json-rows`` with ``--json`` to /dev/null only (no per-goal files: at 5
+million rows ``--out`` would write 5 million CSV files, some 110 GB). The file is
+streamed 1,024 goals at a time and the execution stage of each chunk is vectorised
+(:func:`rtla.execute.batch.executable_reaches`).
+``--keep`` keeps the runs of results/goals_io.json that this run does not repeat.
 Targets (issue 12): peak <= 1 GB at 5 million rows, time linear in the rows.
 Writes ``benchmarks/results/goals_io.json`` and ``goals_io.md``.
 """
@@ -27,6 +32,8 @@ for _variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_variable] = "1"
 
 import argparse  # noqa: E402
+import json  # noqa: E402
+import shutil  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
@@ -86,59 +93,78 @@ def linearity(rows: list[int], seconds: list[float]) -> float:
     return (seconds[-1] / rows[-1]) / (seconds[0] / rows[0])
 
 
+#: How each kind of run is shown: the command and what it writes.
+MODES = {
+    ("evaluate", True): "evaluate (`--out`, `--json`)",
+    ("predict", True): "predict (`--out`, `--json`)",
+    ("predict", False): "predict (`--json` only)",
+}
+
+
+def mode_of(run: dict) -> tuple[str, bool]:
+    """``(command, writes --out)`` of a run (older results all wrote ``--out``)."""
+    return run["command"], bool(run.get("out", True))
+
+
 def markdown(report: dict) -> str:
     lines = [
         "# Goals files",
         "",
-        f"Peak resident memory and wall time of one child process per run, on "
-        f"{report['machine']} (load average {report['load_before']} before, "
-        f"{report['load_after']} after; the machine is shared, so times are upper bounds). "
-        "Target: peak <= 1 GB at 5 million rows, time linear in the rows.",
+        f"Peak resident memory, CPU and wall time of one child process per run, on "
+        f"{report['machine']} (the machine is shared: the load average before each run "
+        "is in the table, times are upper bounds). Target: peak <= 1 GB at 5 million "
+        "rows, time linear in the rows.",
         "",
-        "| command | rows | file MB | peak RSS MB | wall s | CPU s | CPU us per row |",
-        "|---|---:|---:|---:|---:|---:|---:|",
+        "| command | rows | file MB | peak RSS MB | wall s | CPU s | CPU us per row | load |",
+        "|---|---:|---:|---:|---:|---:|---:|---|",
     ]
     for run in report["runs"]:
         lines.append(
-            f"| {run['command']} | {run['rows']:,} | {run['file_mb']:.1f} | "
+            f"| {MODES[mode_of(run)]} | {run['rows']:,} | {run['file_mb']:.1f} | "
             f"{run['peak_rss_mb']:.0f} | {run['wall_s']:.1f} | {run['cpu_s']:.1f} | "
-            f"{1e6 * run['cpu_s'] / run['rows']:.1f} |"
+            f"{1e6 * run['cpu_s'] / run['rows']:.1f} | {run.get('load', '')} |"
         )
     lines += [""]
-    for command, ratio in report["time_per_row_ratio"].items():
+    for mode, ratio in report["time_per_row_ratio"].items():
         lines.append(
-            f"- {command}: CPU time per row at the largest file / at the smallest = "
+            f"- {mode}: CPU time per row at the largest file / at the smallest = "
             f"{ratio:.2f} (1 is linear; the start-up of about 2 s CPU weighs on small files)."
         )
-    largest = max(
-        (r for r in report["runs"] if r["command"] == "predict"),
-        default=None,
-        key=lambda r: r["rows"],
+    lines.append(
+        "- predict with `--out` writes one trajectory CSV per goal (51 rows of 10 numbers, "
+        "each printed by Python's shortest round-trip `repr`): that, not the prediction, "
+        "is most of its time per row, so the 5-million-row runs are `--json` only "
+        "(with `--out` they would write 5 million files, some 110 GB)."
     )
-    if largest is not None and largest["rows"] < 5_000_000:
-        hours = 5e6 * largest["cpu_s"] / largest["rows"] / 3600
-        lines.append(
-            f"- predict was not run at 5 million rows: at its CPU time per row that would "
-            f"take about {hours:.1f} h; its peak memory is flat from 4,000 rows on."
-        )
     return "\n".join(lines) + "\n"
+
+
+def load() -> str:
+    """The load averages (1, 5, 15 min) now."""
+    return " ".join(f"{x:.1f}" for x in os.getloadavg())
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--evaluate-rows", default="500000,1000000,5000000")
-    parser.add_argument("--predict-rows", default="1000,2000,4000")
+    parser.add_argument("--predict-rows", default="1000,4000,8000")
+    parser.add_argument("--predict-json-rows", default="10000,100000,1000000,5000000")
     parser.add_argument(
         "--keep",
         action="store_true",
         help="keep the runs of results/goals_io.json that this run does not repeat",
     )
     options = parser.parse_args()
-    sizes = {
-        "evaluate": [int(x) for x in options.evaluate_rows.split(",") if x],
-        "predict": [int(x) for x in options.predict_rows.split(",") if x],
-    }
-    load_before = " ".join(f"{x:.1f}" for x in os.getloadavg())
+
+    def sizes_of(text: str) -> list[int]:
+        return [int(x) for x in text.split(",") if x]
+
+    plan = [
+        *(("evaluate", True, rows) for rows in sizes_of(options.evaluate_rows)),
+        *(("predict", True, rows) for rows in sizes_of(options.predict_rows)),
+        *(("predict", False, rows) for rows in sizes_of(options.predict_json_rows)),
+    ]
+    load_before = load()
     runs = []
     with tempfile.TemporaryDirectory() as root:
         model = Path(root) / "model"
@@ -164,54 +190,56 @@ def main() -> None:
             capture_output=True,
             env=child_env(),
         )
-        for command, rows_list in sizes.items():
-            for rows in rows_list:
-                goals = Path(root) / f"goals_{rows}.csv"
-                file_mb = write_goals(goals, rows)
-                out = Path(root) / f"out_{command}_{rows}"
-                extra = ["--no-scratch", "--no-plots"] if command == "evaluate" else []
-                result = measured(
-                    rtla_command(
-                        command,
-                        str(model),
-                        "--goals",
-                        str(goals),
-                        "--out",
-                        str(out),
-                        "--json",
-                        *extra,
-                    )
-                )
-                runs.append({"command": command, "rows": rows, "file_mb": file_mb, **result})
-                print(runs[-1], file=sys.stderr)
-                goals.unlink()
+        for command, writes_out, rows in plan:
+            goals = Path(root) / f"goals_{rows}.csv"
+            file_mb = write_goals(goals, rows)
+            out = Path(root) / f"out_{command}_{rows}"
+            extra = {"evaluate": ["--no-scratch", "--no-plots"], "predict": ["--no-plots"]}
+            outputs = ["--out", str(out), *extra[command]] if writes_out else []
+            before = load()
+            result = measured(
+                rtla_command(command, str(model), "--goals", str(goals), "--json", *outputs)
+            )
+            runs.append(
+                {
+                    "command": command,
+                    "out": writes_out,
+                    "rows": rows,
+                    "file_mb": file_mb,
+                    "load": before,
+                    **result,
+                }
+            )
+            print(runs[-1], file=sys.stderr)
+            goals.unlink()
+            shutil.rmtree(out, ignore_errors=True)
     if options.keep:
-        import json
-
         from _report import RESULTS
 
-        done = {(r["command"], r["rows"]) for r in runs}
-        earlier = json.loads((RESULTS / "goals_io.json").read_text())["runs"]
-        runs = [r for r in earlier if (r["command"], r["rows"]) not in done] + runs
-        runs.sort(key=lambda r: (r["command"], r["rows"]))
-        sizes = {c: sorted({r["rows"] for r in runs if r["command"] == c}) for c in sizes}
+        earlier = json.loads((RESULTS / "goals_io.json").read_text())
+        done = {(*mode_of(r), r["rows"]) for r in runs}
+        for run in earlier["runs"]:
+            if (*mode_of(run), run["rows"]) not in done:
+                run.setdefault("out", True)
+                run.setdefault("load", f"{earlier['load_before']} (an earlier run)")
+                runs.append(run)
+    order = list(MODES)
+    runs.sort(key=lambda r: (order.index(mode_of(r)), r["rows"]))
+    modes = [mode for mode in MODES if any(mode_of(r) == mode for r in runs)]
     report = {
         "machine": machine_description(),
         "load_before": load_before,
-        "load_after": " ".join(f"{x:.1f}" for x in os.getloadavg()),
+        "load_after": load(),
         "runs": runs,
         "time_per_row_ratio": {
-            command: linearity(
-                [r["rows"] for r in runs if r["command"] == command],
-                [r["cpu_s"] for r in runs if r["command"] == command],
+            MODES[mode]: linearity(
+                [r["rows"] for r in runs if mode_of(r) == mode],
+                [r["cpu_s"] for r in runs if mode_of(r) == mode],
             )
-            for command in sizes
-            if sizes[command]
+            for mode in modes
         },
         "peak_rss_mb_max": {
-            command: max(r["peak_rss_mb"] for r in runs if r["command"] == command)
-            for command in sizes
-            if sizes[command]
+            MODES[mode]: max(r["peak_rss_mb"] for r in runs if mode_of(r) == mode) for mode in modes
         },
     }
     write_report("goals_io", report, markdown(report))
