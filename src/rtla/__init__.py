@@ -6,6 +6,9 @@ with PI^BB on reach, comfort and acceleration costs, generalised over the
 workspace by goal babbling and a reach task model.
 """
 
+# First: when this process is the rtla program, a signal during the rest of the
+# start-up is one line and exit 128+N (rtla._startup; a library import changes nothing).
+from rtla import _startup  # noqa: F401  isort: skip
 from rtla.arms import Arm, JointLimits, PlanarArm, arm_from_spec
 from rtla.cost import CostWeights
 from rtla.errors import ConfigurationError

@@ -1,5 +1,10 @@
 """The ``rtla`` program (``rtla`` and ``python -m rtla``): the command line, with its
-signal handlers installed before the command line is imported."""
+signal handlers installed before the command line is imported.
+
+Before this module runs, Python imports the :mod:`rtla` package, whose first import
+(:mod:`rtla._startup`) already makes a signal print one line and end the program with
+``128 + N``; :func:`run` replaces that with the command's handlers
+(:func:`rtla.interrupts.install`), which unwind what the command does."""
 
 from __future__ import annotations
 
