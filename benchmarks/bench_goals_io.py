@@ -130,6 +130,15 @@ def markdown(report: dict) -> str:
             f"- {mode}: CPU time per row at the largest file / at the smallest = "
             f"{ratio:.2f} (1 is linear; the start-up of about 2 s CPU weighs on small files)."
         )
+    for mode in MODES:
+        sized = [r for r in report["runs"] if mode_of(r) == mode]
+        if len(sized) >= 3:  # the start-up no longer weighs: the two largest runs
+            first, last = sized[-2], sized[-1]
+            ratio = (last["cpu_s"] / last["rows"]) / (first["cpu_s"] / first["rows"])
+            lines.append(
+                f"- {MODES[mode]}: CPU time per row at {last['rows']:,} rows / at "
+                f"{first['rows']:,} = {ratio:.2f}."
+            )
     lines.append(
         "- predict with `--out` writes one trajectory CSV per goal (51 rows of 10 numbers, "
         "each printed by Python's shortest round-trip `repr`): that, not the prediction, "
