@@ -52,6 +52,33 @@ def _move_joint(
     rotation[:, :, 1] = rotation[:, :, 1] * cosine - first * sine
 
 
+def _tip_positions(steps: np.ndarray, prismatic: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Tip positions ``(S, 3)`` of configurations ``q`` ``(S, N)``: the recursion of
+    :meth:`SerialChain._sweep` with the samples last (``columns[j, i, s]`` is entry
+    ``(i, j)`` of sample s's rotation), so that every fixed transform is one
+    ``(3, 3) @ (3, 3 S)`` product and a joint's turn mixes two contiguous columns."""
+    samples = q.shape[0]
+    columns = np.repeat(steps[0, :3, :3].T[:, :, None], samples, axis=2)  # (3 j, 3 i, S)
+    position = np.repeat(steps[0, :3, 3][:, None], samples, axis=1)  # (3, S)
+    values = np.ascontiguousarray(q.T)
+    n_joints = q.shape[1]
+    for n in range(n_joints):
+        if prismatic[n]:
+            position += columns[2] * values[n]
+        else:
+            cosine, sine = np.cos(values[n]), np.sin(values[n])
+            first = columns[0] * cosine
+            first += columns[1] * sine
+            columns[1] *= cosine
+            columns[1] -= columns[0] * sine
+            columns[0] = first
+        step = steps[n + 1]
+        position += (step[:3, 3] @ columns.reshape(3, -1)).reshape(3, samples)
+        if n + 1 < n_joints:
+            columns = (step[:3, :3].T @ columns.reshape(3, -1)).reshape(3, 3, samples)
+    return position.T
+
+
 class SerialChain(Arm):
     """A spatial serial chain of revolute, continuous and prismatic joints.
 
@@ -260,8 +287,9 @@ class SerialChain(Arm):
             Positions, shape ``(..., 3)``.
         """
         flat, lead = self._flat(q)
-        position, _, _ = self._sweep(flat, keep_joints=False)
-        return position.reshape(*lead, 3)
+        return np.ascontiguousarray(_tip_positions(self._steps, self.prismatic, flat)).reshape(
+            *lead, 3
+        )
 
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
         """Origins of the N moving joints and the end-effector, ``(..., N + 1, 3)``."""
