@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import copy
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -187,6 +189,13 @@ def test_training_generalises_to_held_out_goals(trained: AmortisedRTM) -> None:
     assert trained.history["success"][-1] > trained.history["success"][0]
 
 
+def _aiming(model: AmortisedRTM, corrections: int) -> AmortisedRTM:
+    """The same network, predicting with ``corrections`` aim corrections."""
+    aimed = copy.copy(model)
+    aimed.training = replace(model.training, aim_corrections=corrections)
+    return aimed
+
+
 def test_prediction_is_the_cheapest_head(trained: AmortisedRTM) -> None:
     goals = sample_goals(ARM3, 50, np.random.default_rng(7))
     candidates = trained.predict_candidates(goals)
@@ -194,13 +203,51 @@ def test_prediction_is_the_cheapest_head(trained: AmortisedRTM) -> None:
     task = trained.task(goals)
     np.testing.assert_allclose(candidates["cost"], task.cost(candidates["thetas"]), rtol=1e-9)
     best = candidates["thetas"][np.arange(50), np.argmin(candidates["cost"], axis=1)]
-    predicted = trained.predict(goals)
+    predicted = _aiming(trained, 0).predict(goals)
     # the selection runs in float32: the chosen head is the cheapest up to rounding
     cheapest = candidates["cost"].min(axis=1)
     np.testing.assert_allclose(task.cost(predicted), cheapest, rtol=1e-5)
     same = np.all(predicted == best, axis=(1, 2))
     assert same.mean() > 0.9
     np.testing.assert_allclose(predicted[same], best[same], rtol=1e-6)
+
+
+@pytest.mark.parametrize("which", ["trained", "trained_varying", "trained_panda"])
+def test_an_aim_correction_asks_the_same_head_for_the_goal_shifted_by_its_miss(
+    which, request
+) -> None:
+    model = request.getfixturevalue(which)
+    arm = model.arm
+    rng = np.random.default_rng(11)
+    goals = sample_goals(arm, 60, rng)
+    starts = sample_starts(arm, 60, rng, (-1.0, 1.0))
+    task = model.task(goals, starts, allow_unreachable=True)
+    rows = np.arange(60)
+    # independently: the raw cheapest head, its miss by the task's roll-out, the same
+    # head's answer for the shifted goal, kept where it ends closer to the real goal
+    raw = model.predict_candidates(goals, starts)
+    head = np.argmin(raw["cost"], axis=1)
+    first = raw["thetas"][rows, head]
+    miss = task.final_position(first) - goals
+    shifted = model.predict_candidates(goals - miss, starts)["thetas"][rows, head]
+    closer = task.distance(shifted) < task.distance(first)
+    expected = np.where(closer[:, None, None], shifted, first)
+    aimed = _aiming(model, 1).predict(goals, starts)
+    np.testing.assert_allclose(aimed, expected, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(_aiming(model, 0).predict(goals, starts), first, atol=1e-9)
+    # never further than the raw answer; twice is at least as close as once
+    twice = _aiming(model, 2).predict(goals, starts)
+    assert np.all(task.distance(aimed) <= task.distance(first))
+    assert np.all(task.distance(twice) <= task.distance(aimed))
+
+
+def test_aiming_makes_a_trained_model_more_precise(trained_panda: AmortisedRTM) -> None:
+    goals = sample_goals(PANDA, 300, np.random.default_rng(12))
+    task = trained_panda.task(goals, allow_unreachable=True)
+    raw = np.asarray(task.distance(_aiming(trained_panda, 0).predict(goals)))
+    aimed = np.asarray(task.distance(trained_panda.predict(goals)))
+    assert trained_panda.training.aim_corrections == AmortisedSettings().aim_corrections == 1
+    assert np.median(aimed) < 0.5 * np.median(raw)
 
 
 def test_fixed_start_model_reaches_the_same_point_from_any_start(trained: AmortisedRTM) -> None:
@@ -226,7 +273,7 @@ def test_varying_start_theta_output_follows_the_start(trained_varying: Amortised
     rng = np.random.default_rng(9)
     goals = sample_goals(ARM3, 20, rng)
     starts = rng.uniform(-1.5, 1.5, (20, 3))
-    thetas = trained_varying.predict(goals, starts)
+    thetas = _aiming(trained_varying, 0).predict(goals, starts)
     candidates = trained_varying.predict_candidates(goals, starts)
     task = trained_varying.task(goals, starts)
     chosen = np.argmin(candidates["cost"], axis=1)
@@ -515,6 +562,7 @@ def test_a_hand_written_model_file_in_the_first_layout_loads(tmp_path) -> None:
         "b1": rng.normal(0, 0.1, heads * n).astype(np.float32),
     }
     training = {**AmortisedSettings().to_dict(), "hidden": hidden, "layers": 1, "heads": heads}
+    del training["aim_corrections"]  # the first layout predates it: loads as 0 (no aiming)
     history = {"step": [1.0, 2.0], "success": [0.1, 0.2]}
     document = {
         "format": "rtla-model",

@@ -18,7 +18,7 @@ from rtla.arms.base import Arm
 from rtla.errors import ConfigurationError
 from rtla.rtm.amortised.costs import ClosedForm, posture_cost, theta_cost
 from rtla.rtm.amortised.network import MLP
-from rtla.rtm.amortised.settings import AmortisedSettings
+from rtla.rtm.amortised.settings import LEGACY_AIM_CORRECTIONS, AmortisedSettings
 from rtla.rtm.amortised.training import TrainProgress, train
 from rtla.rtm.base import ReachTaskModel, register_model
 from rtla.task import ReachSettings
@@ -167,13 +167,23 @@ class AmortisedRTM(ReachTaskModel):
         goals, starts, _ = self.prepare(goals, starts)
         return self._candidates(goals, np.ascontiguousarray(starts))
 
+    def _model_starts(self, starts: np.ndarray) -> np.ndarray:
+        """The starts the network sees: the fixed start, or the actual ones."""
+        if self.training.start_mode == "fixed":
+            return np.broadcast_to(self.fixed_start, starts.shape)
+        return starts
+
     def _candidates(
         self, goals: np.ndarray, starts: np.ndarray, thetas: bool = True
     ) -> dict[str, np.ndarray]:
-        model_starts = starts
-        if self.training.start_mode == "fixed":
-            model_starts = np.broadcast_to(self.fixed_start, starts.shape)
-        heads, _ = self.head_outputs(goals, model_starts)
+        heads, _ = self.head_outputs(goals, self._model_starts(starts))
+        return self._cost_heads(heads, goals, starts, thetas)
+
+    def _cost_heads(
+        self, heads: np.ndarray, goals: np.ndarray, starts: np.ndarray, thetas: bool = True
+    ) -> dict[str, np.ndarray]:
+        """Closed-form cost and distance (to ``goals``) of raw head outputs ``(G, H, ...)``
+        executed from ``starts``; the postures (posture output) and thetas (when asked)."""
         closed = self.closed_form
         weight = self.settings.reach_weight
         out: dict[str, np.ndarray] = {}
@@ -189,7 +199,7 @@ class AmortisedRTM(ReachTaskModel):
             all_thetas = heads.astype(float)
             if self.training.start_mode == "fixed":
                 # same final postures from the actual start: add the minimum-effort move
-                shift = closed.thetas_from_postures(model_starts, starts)
+                shift = closed.thetas_from_postures(self._model_starts(starts), starts)
                 all_thetas = all_thetas + shift[:, None]
             cost, _, distance = theta_cost(
                 closed, all_thetas, starts[:, None], goals[:, None], weight, False
@@ -199,20 +209,37 @@ class AmortisedRTM(ReachTaskModel):
         return out
 
     def _predict(self, goals: np.ndarray, starts: np.ndarray) -> np.ndarray:
-        """The cheapest head's theta for every goal, ``(G, B, N)`` (in cache-sized chunks)."""
+        """The cheapest head's theta for every goal, ``(G, B, N)`` (in cache-sized chunks),
+        after :attr:`AmortisedSettings.aim_corrections` aim corrections."""
         out = np.empty((goals.shape[0], *self.theta_shape))
         for begin in range(0, goals.shape[0], PREDICT_CHUNK):
             end = begin + PREDICT_CHUNK
-            chunk_starts = starts[begin:end]
-            candidates = self._candidates(goals[begin:end], chunk_starts, thetas=False)
+            chunk_goals, chunk_starts = goals[begin:end], starts[begin:end]
+            candidates = self._candidates(chunk_goals, chunk_starts, thetas=False)
             best = np.argmin(candidates["cost"], axis=1)
             rows = np.arange(best.size)
-            if "postures" in candidates:
-                postures = candidates["postures"][rows, best]
-                out[begin:end] = self.closed_form.thetas_from_postures(postures, chunk_starts)
+            key = "postures" if "postures" in candidates else "thetas"
+            chosen = candidates[key][rows, best]
+            distance = candidates["distance"][rows, best]
+            target = chunk_goals
+            for _ in range(self.training.aim_corrections):
+                target = target - (self._reached(chosen, chunk_starts) - chunk_goals)
+                heads, _ = self.head_outputs(target, self._model_starts(chunk_starts))
+                again = self._cost_heads(heads[rows, best][:, None], chunk_goals, chunk_starts)
+                closer = again["distance"][:, 0] < distance
+                chosen = np.where(_column(closer, chosen.ndim), again[key][:, 0], chosen)
+                distance = np.where(closer, again["distance"][:, 0], distance)
+            if key == "postures":
+                out[begin:end] = self.closed_form.thetas_from_postures(chosen, chunk_starts)
             else:
-                out[begin:end] = candidates["thetas"][rows, best]
+                out[begin:end] = chosen
         return out
+
+    def _reached(self, chosen: np.ndarray, starts: np.ndarray) -> np.ndarray:
+        """Where the chosen postures ``(G, N)`` or thetas ``(G, B, N)`` end, ``(G, p)``."""
+        if self.training.output == "posture":
+            return self.arm.forward(chosen)
+        return self.arm.forward(starts + np.einsum("b,gbn->gn", self.closed_form.h, chosen))
 
     # ------------------------------------------------------------------- saving
     def config(self) -> dict[str, Any]:
@@ -242,7 +269,8 @@ class AmortisedRTM(ReachTaskModel):
         settings: ReachSettings,
     ) -> AmortisedRTM:
         """Rebuild from :meth:`config` and :meth:`arrays`."""
-        model = cls(arm, settings, AmortisedSettings.from_kwargs(**config["training"]))
+        training = {"aim_corrections": LEGACY_AIM_CORRECTIONS, **config["training"]}
+        model = cls(arm, settings, AmortisedSettings.from_kwargs(**training))
         pairs = sum(1 for key in arrays if key.startswith("w"))
         if pairs:
             weights = []
@@ -280,6 +308,11 @@ class AmortisedRTM(ReachTaskModel):
         """
         train(self, seed, progress, checkpoint)
         return self
+
+
+def _column(mask: np.ndarray, ndim: int) -> np.ndarray:
+    """``(G,)`` mask shaped to broadcast over ``(G, ...)`` arrays of ``ndim`` dimensions."""
+    return mask.reshape(-1, *([1] * (ndim - 1)))
 
 
 __all__ = ["PREDICT_CHUNK", "AmortisedRTM"]

@@ -13,6 +13,11 @@ from rtla.errors import ConfigurationError
 START_MODES = ("fixed", "varying")
 #: What the network predicts: final postures (theta in closed form) or theta itself.
 OUTPUTS = ("posture", "theta")
+#: Aim corrections of a model file written before :attr:`AmortisedSettings.aim_corrections`
+#: existed (it predicts as it always did).
+LEGACY_AIM_CORRECTIONS = 0
+#: Settings that only shape the query, not the training (a trained network serves any).
+QUERY_SETTINGS = ("aim_corrections",)
 #: Who differentiates the training cost: the hand-derived numpy gradients, or PyTorch's
 #: autograd (the ``autodiff`` extra; inference stays numpy either way).
 TRAINERS = ("numpy", "torch")
@@ -64,6 +69,14 @@ class AmortisedSettings:
         dependency) or ``"torch"`` (PyTorch autograd through the same cost, plus the
         velocity/acceleration/jerk-limit and rest terms the task charges; needs the
         ``autodiff`` extra). Same network, file format and numpy inference either way.
+    aim_corrections
+        Query time only (training is the same): after the roll-out check has picked a
+        head, the forward kinematics of its posture measures the miss, and the network
+        is asked again, for the same head, for the goal shifted against the miss
+        accumulated so far ("aiming off", no inverse kinematics and no Jacobian); the
+        new answer is kept for a goal when its closed-form cost (the task's own
+        weights) is lower. 0 gives the network's answer as it is; model files saved
+        before this setting existed load with 0 (:data:`LEGACY_AIM_CORRECTIONS`).
     """
 
     hidden: int = 128
@@ -87,6 +100,7 @@ class AmortisedSettings:
     validation_goals: int = 1000
     eval_every: int = 250
     trainer: str = "numpy"
+    aim_corrections: int = 1
 
     def __post_init__(self) -> None:
         integer(self.hidden, "hidden", minimum=1)
@@ -105,6 +119,7 @@ class AmortisedSettings:
         integer(self.validation_goals, "validation_goals", minimum=0)
         integer(self.eval_every, "eval_every", minimum=1)
         choice(self.trainer, "trainer", TRAINERS)
+        integer(self.aim_corrections, "aim_corrections", minimum=0)
         for name in ("warmup_fraction", "final_lr_fraction", "anneal_fraction", "soft_fraction"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
@@ -131,4 +146,11 @@ class AmortisedSettings:
         return data
 
 
-__all__ = ["OUTPUTS", "START_MODES", "TRAINERS", "AmortisedSettings"]
+__all__ = [
+    "LEGACY_AIM_CORRECTIONS",
+    "OUTPUTS",
+    "QUERY_SETTINGS",
+    "START_MODES",
+    "TRAINERS",
+    "AmortisedSettings",
+]
