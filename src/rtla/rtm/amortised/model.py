@@ -179,6 +179,17 @@ class AmortisedRTM(ReachTaskModel):
         heads, _ = self.head_outputs(goals, self._model_starts(starts))
         return self._cost_heads(heads, goals, starts, thetas)
 
+    def _executable(self, heads: np.ndarray, starts: np.ndarray) -> np.ndarray:
+        """Raw head outputs ``(G, H, ...)`` as what is executed from ``starts``: final
+        postures ``(G, H, N)``, or thetas ``(G, H, B, N)`` (for a fixed-start model plus
+        the minimum-effort move from the fixed start to the actual one), float64."""
+        executable = heads.astype(float)
+        if self.training.output == "theta" and self.training.start_mode == "fixed":
+            # same final postures from the actual start: add the minimum-effort move
+            shift = self.closed_form.thetas_from_postures(self._model_starts(starts), starts)
+            executable += shift[:, None]
+        return executable
+
     def _cost_heads(
         self, heads: np.ndarray, goals: np.ndarray, starts: np.ndarray, thetas: bool = True
     ) -> dict[str, np.ndarray]:
@@ -186,25 +197,20 @@ class AmortisedRTM(ReachTaskModel):
         executed from ``starts``; the postures (posture output) and thetas (when asked)."""
         closed = self.closed_form
         weight = self.settings.reach_weight
+        executable = self._executable(heads, starts)
         out: dict[str, np.ndarray] = {}
         if self.training.output == "posture":
-            postures = heads.astype(float)
             cost, _, distance = posture_cost(
-                closed, postures, starts[:, None], goals[:, None], weight, False
+                closed, executable, starts[:, None], goals[:, None], weight, False
             )
-            out["postures"] = postures
+            out["postures"] = executable
             if thetas:
-                out["thetas"] = closed.thetas_from_postures(postures, starts[:, None])
+                out["thetas"] = closed.thetas_from_postures(executable, starts[:, None])
         else:
-            all_thetas = heads.astype(float)
-            if self.training.start_mode == "fixed":
-                # same final postures from the actual start: add the minimum-effort move
-                shift = closed.thetas_from_postures(self._model_starts(starts), starts)
-                all_thetas = all_thetas + shift[:, None]
             cost, _, distance = theta_cost(
-                closed, all_thetas, starts[:, None], goals[:, None], weight, False
+                closed, executable, starts[:, None], goals[:, None], weight, False
             )
-            out["thetas"] = all_thetas
+            out["thetas"] = executable
         out.update(cost=cost, distance=distance)
         return out
 
@@ -217,23 +223,41 @@ class AmortisedRTM(ReachTaskModel):
             chunk_goals, chunk_starts = goals[begin:end], starts[begin:end]
             candidates = self._candidates(chunk_goals, chunk_starts, thetas=False)
             best = np.argmin(candidates["cost"], axis=1)
-            rows = np.arange(best.size)
             key = "postures" if "postures" in candidates else "thetas"
-            chosen = candidates[key][rows, best]
-            distance = candidates["distance"][rows, best]
-            target = chunk_goals
-            for _ in range(self.training.aim_corrections):
-                target = target - (self._reached(chosen, chunk_starts) - chunk_goals)
-                heads, _ = self.head_outputs(target, self._model_starts(chunk_starts))
-                again = self._cost_heads(heads[rows, best][:, None], chunk_goals, chunk_starts)
-                closer = again["distance"][:, 0] < distance
-                chosen = np.where(_column(closer, chosen.ndim), again[key][:, 0], chosen)
-                distance = np.where(closer, again["distance"][:, 0], distance)
+            chosen = candidates[key][np.arange(best.size), best]
+            if self.training.aim_corrections:
+                chosen = self._aim(chunk_goals, chunk_starts, best, chosen)
             if key == "postures":
                 out[begin:end] = self.closed_form.thetas_from_postures(chosen, chunk_starts)
             else:
                 out[begin:end] = chosen
         return out
+
+    def _aim(
+        self, goals: np.ndarray, starts: np.ndarray, head: np.ndarray, chosen: np.ndarray
+    ) -> np.ndarray:
+        """:attr:`AmortisedSettings.aim_corrections` aim corrections of the answers
+        ``chosen`` (postures ``(G, N)`` or thetas ``(G, B, N)``) of heads ``head``
+        ``(G,)``: the same head asked for the goal shifted against the miss accumulated
+        so far, its answer kept where it ends closer to the goal."""
+        rows = np.arange(head.size)
+        model_starts = self._model_starts(starts)
+        reached = self._reached(chosen, starts)
+        miss = reached - goals
+        distance = np.sqrt(np.sum(miss * miss, axis=-1))
+        target = goals
+        for _ in range(self.training.aim_corrections):
+            target = target - miss
+            heads, _ = self.head_outputs(target, model_starts)
+            again = self._executable(heads[rows, head][:, None], starts)[:, 0]
+            again_reached = self._reached(again, starts)
+            again_miss = again_reached - goals
+            again_distance = np.sqrt(np.sum(again_miss * again_miss, axis=-1))
+            closer = again_distance < distance
+            chosen = np.where(_column(closer, chosen.ndim), again, chosen)
+            miss = np.where(closer[:, None], again_miss, miss)
+            distance = np.where(closer, again_distance, distance)
+        return chosen
 
     def _reached(self, chosen: np.ndarray, starts: np.ndarray) -> np.ndarray:
         """Where the chosen postures ``(G, N)`` or thetas ``(G, B, N)`` end, ``(G, p)``."""
