@@ -16,6 +16,7 @@ import re
 import time
 import warnings
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,13 @@ from rtla.rtm import refine
 
 ROBOTS = ("panda", "ur5", "iiwa")
 TOLERANCES_M = (0.005, 0.001)
+#: Training steps of a robot's model where they differ from the run's (the UR5's elbow
+#: limit makes its branches the hardest: 12,000 steps, as in bench_limits).
+RTM_STEPS = {"ur5": 12000}
+#: Batched timings: the fastest of this many calls of the model on all goals, and of
+#: this many passes of roboticstoolbox's ik_LM over all goals (a shared machine).
+BATCHED_PASSES = 5
+IK_PASSES = {"roboticstoolbox ik_LM (C++)": 3}
 
 
 def stripped_urdf(name: str) -> Path:
@@ -197,7 +205,11 @@ def _within(distance: np.ndarray) -> dict:
     return {f"within_{1000 * t:g}mm": float(np.mean(distance < t)) for t in TOLERANCES_M}
 
 
-def run_ik(name: str, arm: rtla.Arm, maker, goals: np.ndarray, start: np.ndarray) -> dict:
+def run_ik(
+    name: str, arm: rtla.Arm, maker, goals: np.ndarray, start: np.ndarray, loops: int = 1
+) -> dict:
+    """One solver on every goal, one call per goal; the batched figure is the fastest of
+    ``loops`` passes over all goals (the solutions and single-goal times: the first)."""
     solve = maker(name, arm)
     solve(goals[0], start)  # warm-up
     times, finals = [], []
@@ -207,6 +219,11 @@ def run_ik(name: str, arm: rtla.Arm, maker, goals: np.ndarray, start: np.ndarray
         finals.append(solve(goal, start))
         times.append(time.perf_counter() - t0)
     total = time.perf_counter() - began
+    for _ in range(loops - 1):
+        began = time.perf_counter()
+        for goal in goals:
+            solve(goal, start)
+        total = min(total, time.perf_counter() - began)
     finals = np.array(finals)
     distance = np.linalg.norm(arm.forward(finals) - goals, axis=-1)
     inside = np.all(
@@ -223,6 +240,7 @@ def run_ik(name: str, arm: rtla.Arm, maker, goals: np.ndarray, start: np.ndarray
         "within_joint_limits": float(np.mean(inside)),
         "time_per_goal_single_s": float(np.median(times)),
         "goals_per_s_batched": len(goals) / total,
+        "batched_passes": loops,
         "ruckig_time_per_goal_s": ruckig_s,
         "goals_per_s_with_ruckig": len(goals) / (total + ruckig_s * len(goals)),
         "median_joint_distance_rad": float(np.median(np.linalg.norm(finals - start, axis=-1))),
@@ -241,19 +259,34 @@ def _path_length(task: rtla.ReachTask, thetas: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.diff(q, axis=-2), axis=-1).sum(axis=-1)
 
 
-def run_rtm(name: str, arm: rtla.Arm, goals: np.ndarray, start: np.ndarray, steps: int) -> dict:
-    model, training_s, cached = cached_rtm(name, steps)
-    starts = np.broadcast_to(start, goals.shape[:-1] + start.shape)
-    task = model.task(goals, starts, allow_unreachable=True)
+def _timed_predict(model, goals: np.ndarray, starts: np.ndarray, start: np.ndarray):
+    """Thetas, the median single-goal time (200 calls) and the fastest of
+    :data:`BATCHED_PASSES` batched calls (s)."""
     model.predict(goals[:10], starts[:10])
     singles = []
     for i in range(200):
         t0 = time.perf_counter()
         model.predict(goals[i % len(goals)], start)
         singles.append(time.perf_counter() - t0)
-    t0 = time.perf_counter()
-    thetas = model.predict(goals, starts)
-    batched = time.perf_counter() - t0
+    batched = np.inf
+    for _ in range(BATCHED_PASSES):
+        t0 = time.perf_counter()
+        thetas = model.predict(goals, starts)
+        batched = min(batched, time.perf_counter() - t0)
+    return thetas, float(np.median(singles)), batched
+
+
+def run_rtm(name: str, arm: rtla.Arm, goals: np.ndarray, start: np.ndarray, steps: int) -> dict:
+    steps = RTM_STEPS.get(name, steps)
+    model, training_s, cached = cached_rtm(name, steps)
+    starts = np.broadcast_to(start, goals.shape[:-1] + start.shape)
+    task = model.task(goals, starts, allow_unreachable=True)
+    aim = model.training.aim_corrections
+    model.training = replace(model.training, aim_corrections=0)  # the network's own answer
+    raw, raw_single, raw_batched = _timed_predict(model, goals, starts, start)
+    raw_distance = np.asarray(task.distance(raw))
+    model.training = replace(model.training, aim_corrections=aim)
+    thetas, single, batched = _timed_predict(model, goals, starts, start)
     one_shot = np.asarray(task.distance(thetas))
     t0 = time.perf_counter()
     refined = refine(thetas, task, 10, seed=2)
@@ -267,10 +300,18 @@ def run_rtm(name: str, arm: rtla.Arm, goals: np.ndarray, start: np.ndarray, step
         "training_time_s": training_s,
         "from_cache": cached,
         "goals": len(goals),
+        "aim_corrections": aim,
+        "batched_passes": BATCHED_PASSES,
+        "one_shot_without_aim": {
+            **_within(raw_distance),
+            "median_distance_m": float(np.median(raw_distance)),
+            "time_per_goal_single_s": raw_single,
+            "goals_per_s_batched": len(goals) / raw_batched,
+        },
         "one_shot": {
             **_within(one_shot),
             "median_distance_m": float(np.median(one_shot)),
-            "time_per_goal_single_s": float(np.median(singles)),
+            "time_per_goal_single_s": single,
             "goals_per_s_batched": len(goals) / batched,
             "median_joint_distance_rad": float(
                 np.median(np.linalg.norm(finals_one - start, axis=-1))
@@ -304,7 +345,8 @@ def spatial(n_goals: int, ik_goals: int, steps: int, log: Callable[[str], None])
             count = {"pin-pink (DAQP)": ik_goals, "ikpy": max(ik_goals // 3, 1)}.get(label, n_goals)
             count = min(count, n_goals)
             try:
-                row[label] = run_ik(name, arm, maker, goals[:count], start)
+                loops = IK_PASSES.get(label, 1)
+                row[label] = run_ik(name, arm, maker, goals[:count], start, loops)
             except Exception as error:  # a peer that cannot run is recorded, not fatal
                 row[label] = {"error": f"{type(error).__name__}: {error}"[:300]}
             log(f"(b) {name}: {label} done")

@@ -121,10 +121,14 @@ def spatial_lines(report: dict) -> list[str]:
         "Held-out goals: forward kinematics of configurations uniform within the joint limits; "
         "every method from the robot's default start. IK solvers: one goal per call (none "
         "batches), their joint limits on; 'batched goals/s' is then goals over the total time "
-        "of the loop. rtla's reach task model predicts all goals in one call. 'ruckig' is the "
-        "time-optimal jerk-limited rest-to-rest motion to the solution under the robot's "
-        "limits (rtla's reach has its own duration T). Ratio: rtla one-shot goals/s over the "
-        "method's.",
+        "of the loop (for roboticstoolbox's ik_LM the fastest of 3 passes). rtla's reach task "
+        "model predicts all goals in one call (the fastest of 5 calls): 'one-shot' is its "
+        "default query, the network's answer plus its aim corrections (the forward kinematics "
+        "of the answer measures the miss and the same head is asked for the goal shifted "
+        "against it; no inverse kinematics, no Jacobian, no search); 'without aim' is the "
+        "network's answer alone. 'ruckig' is the time-optimal jerk-limited rest-to-rest "
+        "motion to the solution under the robot's limits (rtla's reach has its own duration "
+        "T). Ratio: rtla one-shot goals/s over the method's.",
         "",
     ]
     for name, row in report.items():
@@ -143,6 +147,7 @@ def spatial_lines(report: dict) -> list[str]:
             f"- | {_f(one['median_joint_distance_rad'], 2)} rad | "
             f"{_f(one['median_ruckig_duration_to_its_posture_s'], 2)} s (T = "
             f"{rtm['reach_duration_s']} s) |",
+            *_raw_line(rtm),
             f"| rtla RTM + 10 refinement updates | {rtm['goals']} | {_pct(ref['within_5mm'])} | "
             f"{_pct(ref['within_1mm'])} | {_f(1e3 * _num(ref['median_distance_m']), 2)} mm | - | "
             f"{_f(ref['goals_per_s_batched'])} | "
@@ -167,6 +172,7 @@ def spatial_lines(report: dict) -> list[str]:
         lines += [
             "",
             f"RTM: {rtm['steps']} training steps, {_f(rtm['training_time_s'])} s "
+            f"(one model trained at a time, nice 10, on the shared machine) "
             f"({'from the cache' if rtm['from_cache'] else 'trained in this run'}).",
             "",
         ]
@@ -232,6 +238,63 @@ def scaling_lines(report: dict) -> list[str]:
     return lines
 
 
+def _raw_line(rtm: dict) -> list[str]:
+    raw = rtm.get("one_shot_without_aim")
+    if raw is None:
+        return []
+    one = rtm["one_shot"]
+    return [
+        f"| rtla RTM one-shot without aim | {rtm['goals']} | {_pct(raw['within_5mm'])} | "
+        f"{_pct(raw['within_1mm'])} | {_f(1e3 * _num(raw['median_distance_m']), 2)} mm | "
+        f"{_ms(raw['time_per_goal_single_s'])} | {_f(raw['goals_per_s_batched'])} | "
+        f"{_ratio(one['goals_per_s_batched'], raw['goals_per_s_batched'])} | - | - | - |"
+    ]
+
+
+def scratch_lines(report: dict) -> list[str]:
+    lines = [
+        "## (e) PI^BB from scratch on spatial arms (issue 11 item 5)",
+        "",
+        "Part (b)'s held-out goals, all goals of a robot in one batched `rtla.solve` from "
+        "theta = 0 (100 updates, K = 20; restarts run in the same batch for the same "
+        "updates). Target: >= 99.5 % within 5 mm within 100 updates.",
+        "",
+        "| robot | run | restarts | goals | within R_c | within 5 mm | within 1 mm | median "
+        "| 99th percentile | roll-outs per goal | time per goal (load) |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for name, rows in report.items():
+        for label, r in rows.items():
+            if not isinstance(r, dict):
+                continue
+            lines.append(
+                f"| {name} | {label} | {r['restarts']} | {rows['goals']} | "
+                f"{_pct(r['within_rc'])} | {_pct(r['within_5mm'])} | {_pct(r['within_1mm'])} | "
+                f"{_f(1e3 * _num(r['median_distance_m']), 2)} mm | "
+                f"{_f(1e3 * _num(r['p99_distance_m']), 1)} mm | {_f(r['rollouts_per_goal'])} | "
+                f"{_ms(r['time_per_goal_s'])} ({_f(r['load_average'], 1)}) |"
+            )
+    return [*lines, ""]
+
+
+def _runs_line(report: dict) -> list[str]:
+    runs = report.get("runs") or []
+    if len(runs) < 2:
+        return []
+    return [
+        "Parts measured in separate runs (merged): "
+        + "; ".join(
+            f"{','.join(r['parts'])}"
+            + (f" on {r['date']}" if "date" in r else "")
+            + f" ({r['wall_time_s'] / 60:.1f} min, load {r['load_average_start'][0]:.1f} -> "
+            f"{r['load_average_end'][0]:.1f})"
+            for r in runs
+        )
+        + ".",
+        "",
+    ]
+
+
 def markdown(report: dict) -> str:
     v = report["versions"]
     lines = [
@@ -249,6 +312,7 @@ def markdown(report: dict) -> str:
         + "; ".join(f"{k.split(':')[0]} {v:.1f}" for k, v in report.get("load_by_part", {}).items())
         + ".",
         "",
+        *_runs_line(report),
         "Versions: "
         + ", ".join(f"{k} {val}" if val else f"{k} not installed" for k, val in v.items())
         + ".",
@@ -260,6 +324,8 @@ def markdown(report: dict) -> str:
         lines += optimiser_lines(report["optimisers"])
     if "spatial" in report:
         lines += spatial_lines(report["spatial"])
+    if "from_scratch" in report:
+        lines += scratch_lines(report["from_scratch"])
     if "cost_scaling" in report:
         lines += scaling_lines(report)
     return "\n".join(lines) + "\n"

@@ -2,7 +2,7 @@
 
 Run from the repository root (needs the ``bench`` and ``robots`` extras)::
 
-    .venv/bin/python benchmarks/bench_peers.py [--quick] [--parts a,b,c]
+    .venv/bin/python benchmarks/bench_peers.py [--quick] [--parts a,b,c,e]
 
 numpy's thread pools are pinned to ONE thread before numpy is imported. Every number
 comes from this one run on this machine, in this process (except the babbling workers),
@@ -17,7 +17,12 @@ and is reported also as a ratio. Writes ``benchmarks/results/peers.json`` and
     (one-shot, and with 10 refinement updates) against roboticstoolbox ``ik_LM``,
     pinocchio CLIK, pin-pink and ikpy, plus ruckig's trajectory to each solution
     (:mod:`_peers_ik`; the models are cached under ``benchmarks/.cache/``);
-(c) scaling curves and the solve overhead of issue 11 item 4 (:mod:`_peers_scaling`).
+(c) scaling curves and the solve overhead of issue 11 item 4 (:mod:`_peers_scaling`);
+(e) PI^BB from scratch on Panda, UR5 and iiwa, part (b)'s goals (:mod:`_peers_scratch`).
+
+A run of some of the parts (``--parts b,e``) is merged into the published results: the
+other parts' figures stay as they were, and ``runs`` records when and at what load each
+set of parts was measured.
 
 A peer that is not installed or crashes is recorded as such; the run goes on.
 ``--quick`` shrinks everything (a smoke run; its figures are not comparable).
@@ -43,7 +48,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import rtla  # noqa: E402
 from _peers_report import figures, markdown  # noqa: E402
-from _report import machine_description, write_report  # noqa: E402
+from _report import RESULTS, machine_description, write_report  # noqa: E402
 
 #: Goals per arm in part (a) (issue 11 asks for 100: the CMA-ES sweep and Nelder-Mead
 #: take about 10-20 s per goal on this shared machine, so a full run would take hours).
@@ -84,10 +89,51 @@ def _json_safe(value):
     return value
 
 
+#: The report fields each part writes.
+PART_FIELDS = {
+    "a": ("optimisers",),
+    "b": ("spatial",),
+    "c": ("solve_overhead", "cost_scaling", "solve_scaling", "babbling"),
+    "e": ("from_scratch",),
+}
+
+
+def merged(report: dict, parts: set[str]) -> dict:
+    """``report`` (of ``parts``) merged into the published results: the other parts'
+    fields and load readings as they were, one entry per run in ``runs``."""
+    path = RESULTS / "peers.json"
+    run = {
+        "parts": sorted(parts),
+        "date": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
+        **{k: report[k] for k in ("load_average_start", "load_average_end", "wall_time_s")},
+    }
+    if parts >= set(PART_FIELDS) or not path.exists():
+        return {**report, "runs": [run]}
+    old = json.loads(path.read_text())
+    runs = old.get("runs") or [
+        {
+            "parts": sorted(p for p, keys in PART_FIELDS.items() if keys[0] in old),
+            **{k: old[k] for k in ("load_average_start", "load_average_end", "wall_time_s")},
+        }
+    ]
+    out = dict(old)
+    for part in parts:
+        for key in PART_FIELDS[part]:
+            out.pop(key, None)
+            if key in report:
+                out[key] = report[key]
+    prefixes = tuple(f"({p})" for p in parts) + (("solve overhead",) if "c" in parts else ())
+    loads = {k: v for k, v in old.get("load_by_part", {}).items() if not k.startswith(prefixes)}
+    out["load_by_part"] = {**loads, **report["load_by_part"]}
+    out["versions"], out["machine"] = report["versions"], report["machine"]
+    out["runs"] = [*runs, run]
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smoke run: tiny sizes")
-    parser.add_argument("--parts", default="a,b,c", help="comma-separated parts to run")
+    parser.add_argument("--parts", default="a,b,c,e", help="comma-separated parts to run")
     parser.add_argument("--goals", type=int, default=None, help="part (a): goals per arm")
     args = parser.parse_args()
     parts = set(args.parts.split(","))
@@ -140,16 +186,24 @@ def main() -> None:
         import _peers_ik as ik
 
         if quick:
-            ik.ROBOTS = ("panda",)
+            ik.ROBOTS, ik.RTM_STEPS = ("panda",), {}
         report["spatial"] = ik.spatial(
             30 if quick else 1000, 5 if quick else 100, 100 if quick else 6000, log
         )
+    if "e" in parts:
+        import _peers_ik as ik
+        import _peers_scratch as scratch
+
+        report["from_scratch"] = scratch.from_scratch(ik.ROBOTS, 30 if quick else 1000, log)
     report["load_average_end"] = os.getloadavg()
     report["wall_time_s"] = time.perf_counter() - started
     report = _json_safe(report)
+    if not quick:
+        report = merged(report, parts)
     FIGURES.mkdir(parents=True, exist_ok=True)
-    written = figures(report, FIGURES) if not quick else []
-    report["figures"] = [str(p.relative_to(FIGURES.parent.parent)) for p in written]
+    if not quick and "c" in parts:  # the plots are of part (c)'s figures
+        written = figures(report, FIGURES)
+        report["figures"] = [str(p.relative_to(FIGURES.parent.parent)) for p in written]
     name = "peers_quick" if quick else "peers"
     write_report(name, report, markdown(report))
     print(json.dumps({"wall_time_s": report["wall_time_s"]}))

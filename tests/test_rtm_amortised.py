@@ -246,7 +246,7 @@ def test_aiming_makes_a_trained_model_more_precise(trained_panda: AmortisedRTM) 
     task = trained_panda.task(goals, allow_unreachable=True)
     raw = np.asarray(task.distance(_aiming(trained_panda, 0).predict(goals)))
     aimed = np.asarray(task.distance(trained_panda.predict(goals)))
-    assert trained_panda.training.aim_corrections == AmortisedSettings().aim_corrections == 1
+    assert trained_panda.training.aim_corrections == AmortisedSettings().aim_corrections == 2
     assert np.median(aimed) < 0.5 * np.median(raw)
 
 

@@ -100,7 +100,7 @@ class AmortisedSettings:
     validation_goals: int = 1000
     eval_every: int = 250
     trainer: str = "numpy"
-    aim_corrections: int = 1
+    aim_corrections: int = 2
 
     def __post_init__(self) -> None:
         integer(self.hidden, "hidden", minimum=1)
