@@ -196,7 +196,7 @@ def main() -> None:
 
         report["from_scratch"] = scratch.from_scratch(ik.ROBOTS, 30 if quick else 1000, log)
     report["load_average_end"] = os.getloadavg()
-    report["wall_time_s"] = time.perf_counter() - started
+    report["wall_time_s"] = wall_time = time.perf_counter() - started
     report = _json_safe(report)
     if not quick:
         report = merged(report, parts)
@@ -206,7 +206,7 @@ def main() -> None:
         report["figures"] = [str(p.relative_to(FIGURES.parent.parent)) for p in written]
     name = "peers_quick" if quick else "peers"
     write_report(name, report, markdown(report))
-    print(json.dumps({"wall_time_s": report["wall_time_s"]}))
+    print(json.dumps({"wall_time_s": wall_time}))
 
 
 if __name__ == "__main__":
