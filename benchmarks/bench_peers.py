@@ -2,7 +2,7 @@
 
 Run from the repository root (needs the ``bench`` and ``robots`` extras)::
 
-    .venv/bin/python benchmarks/bench_peers.py [--quick] [--parts overhead,a,b,c] [--merge]
+    .venv/bin/python benchmarks/bench_peers.py [--quick] [--parts overhead,a,b,c,e] [--merge]
 
 numpy's thread pools are pinned to ONE thread before numpy is imported. Every number
 comes from this one run on this machine, in this process (except the babbling workers),
@@ -18,10 +18,15 @@ and is reported also as a ratio. Writes ``benchmarks/results/peers.json`` and
     pinocchio CLIK, pin-pink and ikpy, plus ruckig's trajectory to each solution
     (:mod:`_peers_ik`; the models are cached under ``benchmarks/.cache/``);
 (c) scaling curves (:mod:`_peers_scaling`);
+(e) PI^BB from scratch on Panda, UR5 and iiwa, part (b)'s goals (:mod:`_peers_scratch`);
 overhead: the solve overhead of issue 11 item 4 (:mod:`_peers_scaling`).
 
-``--parts`` runs some parts only; with ``--merge`` their results replace those in the
-existing ``results/peers.json`` and ``.md``, the other parts' kept as they were measured.
+``--parts`` runs some parts only (default: all). A run of some of the parts
+(``--parts b,e``) is merged into the published ``results/peers.json`` and ``.md``
+(``--merge`` says so explicitly; it is accepted and is what a subset run does anyway): the
+other parts' results and load notes stay as they were measured. ``part_runs`` records,
+per part, when, how long and at what load it was last measured; ``runs`` lists every run
+merged into the results (its parts, date, command, wall time and load averages).
 
 A peer that is not installed or crashes is recorded as such; the run goes on.
 ``--quick`` shrinks everything (a smoke run; its figures are not comparable).
@@ -48,7 +53,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import rtla  # noqa: E402
 from _peers_report import figures, markdown  # noqa: E402
-from _report import machine_description, write_report  # noqa: E402
+from _report import RESULTS, machine_description, write_report  # noqa: E402
 
 #: Goals per arm in part (a), as issue 11 asks, for rtla, the minimal PI^BB, L-BFGS-B and
 #: the best CMA-ES sigma0; the sweep over sigma0 (and IPOP) and Nelder-Mead run on the
@@ -57,7 +62,6 @@ from _report import machine_description, write_report  # noqa: E402
 GOALS_A = 100
 SWEEP_GOALS = 20
 NELDER_MEAD_GOALS = 10
-RESULTS = Path(__file__).resolve().parent / "results"
 FIGURES = Path(__file__).resolve().parent.parent / "docs" / "figures"
 PEERS = (
     "cma",
@@ -94,17 +98,24 @@ def _json_safe(value):
     return value
 
 
-#: The keys of the report each part writes (what ``--merge`` replaces).
+#: The keys of the report each part writes (what a run of the part replaces).
 PART_KEYS = {
     "overhead": ("solve_overhead",),
     "c": ("cost_scaling", "solve_scaling", "babbling"),
     "a": ("optimisers",),
     "b": ("spatial",),
+    "e": ("from_scratch",),
 }
 
 
 #: How each part's notes in ``load_by_part`` begin (see ``log`` in :func:`main`).
-PART_LOG_PREFIX = {"overhead": "solve overhead", "c": "(c)", "a": "(a)", "b": "(b)"}
+PART_LOG_PREFIX = {
+    "overhead": "solve overhead",
+    "c": "(c)",
+    "a": "(a)",
+    "b": "(b)",
+    "e": "(e)",
+}
 
 
 def main() -> None:
@@ -112,8 +123,9 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="smoke run: tiny sizes")
     parser.add_argument(
         "--parts",
-        default="overhead,a,b,c",
-        help="comma-separated parts to run: overhead (issue 11 item 4), a, b, c",
+        default=",".join(PART_KEYS),
+        help="comma-separated parts to run: overhead (issue 11 item 4), a, b, c, e "
+        "(default all); a run of some parts is merged into results/peers.json",
     )
     parser.add_argument("--goals", type=int, default=None, help="part (a): goals per arm")
     parser.add_argument(
@@ -126,7 +138,8 @@ def main() -> None:
         "--merge",
         action="store_true",
         help="replace only the parts run in the existing results/peers.json (and .md), "
-        "keeping the others as they were measured",
+        "keeping the others as they were measured (what a run of some parts does anyway; "
+        "kept for the commands already published)",
     )
     args = parser.parse_args()
     parts = set(args.parts.split(","))
@@ -217,7 +230,7 @@ def main() -> None:
         import _peers_ik as ik
 
         if quick:
-            ik.ROBOTS = ("panda",)
+            ik.ROBOTS, ik.RTM_STEPS = ("panda",), {}
 
         def part_b() -> None:
             report["spatial"] = ik.spatial(
@@ -225,35 +238,60 @@ def main() -> None:
             )
 
         timed("b", part_b)
+    if "e" in parts:
+        import _peers_ik as ik
+        import _peers_scratch as scratch
+
+        def part_e() -> None:
+            report["from_scratch"] = scratch.from_scratch(ik.ROBOTS, 30 if quick else 1000, log)
+
+        timed("e", part_e)
     report["load_average_end"] = os.getloadavg()
-    report["wall_time_s"] = time.perf_counter() - started
+    report["wall_time_s"] = wall_time = time.perf_counter() - started
     report["part_runs"] = runs
-    name = "peers_quick" if quick else "peers"
-    if args.merge:
-        report = merged(RESULTS / f"{name}.json", report, parts)
+    report["runs"] = [
+        {
+            "parts": sorted(parts),
+            "date": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
+            "command": " ".join(["benchmarks/bench_peers.py", *sys.argv[1:]]),
+            **{k: report[k] for k in ("load_average_start", "load_average_end", "wall_time_s")},
+        }
+    ]
     report = _json_safe(report)
+    if not quick:  # a run of some parts merges (``--merge`` or not)
+        report = merged(RESULTS / "peers.json", report, parts)
     FIGURES.mkdir(parents=True, exist_ok=True)
-    written = figures(report, FIGURES) if not quick else []
-    report["figures"] = [str(p.relative_to(FIGURES.parent.parent)) for p in written]
+    if not quick and "c" in parts:  # the plots are of part (c)'s figures
+        written = figures(report, FIGURES)
+        report["figures"] = [str(p.relative_to(FIGURES.parent.parent)) for p in written]
+    name = "peers_quick" if quick else "peers"
     write_report(name, report, markdown(report))
-    print(json.dumps({"wall_time_s": report["wall_time_s"]}))
+    print(json.dumps({"wall_time_s": wall_time}))
 
 
 def merged(path: Path, new: dict, parts: set[str]) -> dict:
-    """The report at ``path`` with the results of ``parts`` replaced by ``new``'s (the
-    other parts' results, load averages and run notes kept as they were)."""
-    old = json.loads(path.read_text()) if path.exists() else {}
+    """The report at ``path`` with the results of ``parts`` replaced by ``new``'s: the
+    other parts' results, load notes and ``part_runs`` kept as they were measured, this run
+    appended to ``runs``. A run of every part replaces the report."""
+    if parts >= set(PART_KEYS) or not path.exists():
+        return new
+    old = json.loads(path.read_text())
+    runs = old.get("runs") or [
+        {
+            "parts": sorted(p for p, keys in PART_KEYS.items() if keys[0] in old),
+            **{k: old[k] for k in ("load_average_start", "load_average_end", "wall_time_s")},
+        }
+    ]
     out = {**old, "machine": new["machine"], "versions": new["versions"], "quick": new["quick"]}
     for part in parts:
         for key in PART_KEYS[part]:
             if key in new:
                 out[key] = new[key]
     out["part_runs"] = {**old.get("part_runs", {}), **new["part_runs"]}
+    out["runs"] = [*runs, *new["runs"]]
     rerun = tuple(PART_LOG_PREFIX[part] for part in parts)  # their old load notes go
     kept = {k: v for k, v in old.get("load_by_part", {}).items() if not k.startswith(rerun)}
     out["load_by_part"] = {**kept, **new["load_by_part"]}
-    for key in ("load_average_start", "load_average_end", "wall_time_s"):
-        out.setdefault(key, new[key])
     return out
 
 
