@@ -170,10 +170,14 @@ def spatial_lines(report: dict) -> list[str]:
         "Held-out goals: forward kinematics of configurations uniform within the joint limits; "
         "every method from the robot's default start. IK solvers: one goal per call (none "
         "batches), their joint limits on; 'batched goals/s' is then goals over the total time "
-        "of the loop. rtla's reach task model predicts all goals in one call. 'ruckig' is the "
-        "time-optimal jerk-limited rest-to-rest motion to the solution under the robot's "
-        "limits (rtla's reach has its own duration T). Ratio: rtla one-shot goals/s over the "
-        "method's.",
+        "of the loop (for roboticstoolbox's ik_LM the fastest of 3 passes). rtla's reach task "
+        "model predicts all goals in one call (the fastest of 5 calls): 'one-shot' is its "
+        "default query, the network's answer plus its aim corrections (the forward kinematics "
+        "of the answer measures the miss and the same head is asked for the goal shifted "
+        "against it; no inverse kinematics, no Jacobian, no search); 'without aim' is the "
+        "network's answer alone. 'ruckig' is the time-optimal jerk-limited rest-to-rest "
+        "motion to the solution under the robot's limits (rtla's reach has its own duration "
+        "T). Ratio: rtla one-shot goals/s over the method's.",
         "",
     ]
     for name, row in report.items():
@@ -192,6 +196,7 @@ def spatial_lines(report: dict) -> list[str]:
             f"- | {_f(one['median_joint_distance_rad'], 2)} rad | "
             f"{_f(one['median_ruckig_duration_to_its_posture_s'], 2)} s (T = "
             f"{rtm['reach_duration_s']} s) |",
+            *_raw_line(rtm),
             f"| rtla RTM + 10 refinement updates | {rtm['goals']} | {_pct(ref['within_5mm'])} | "
             f"{_pct(ref['within_1mm'])} | {_f(1e3 * _num(ref['median_distance_m']), 2)} mm | - | "
             f"{_f(ref['goals_per_s_batched'])} | "
@@ -216,6 +221,7 @@ def spatial_lines(report: dict) -> list[str]:
         lines += [
             "",
             f"RTM: {rtm['steps']} training steps, {_f(rtm['training_time_s'])} s "
+            f"(one model trained at a time, nice 10, on the shared machine) "
             f"({'from the cache' if rtm['from_cache'] else 'trained in this run'}).",
             "",
         ]
@@ -281,6 +287,74 @@ def scaling_lines(report: dict) -> list[str]:
     return lines
 
 
+def _raw_line(rtm: dict) -> list[str]:
+    raw = rtm.get("one_shot_without_aim")
+    if raw is None:
+        return []
+    one = rtm["one_shot"]
+    return [
+        f"| rtla RTM one-shot without aim | {rtm['goals']} | {_pct(raw['within_5mm'])} | "
+        f"{_pct(raw['within_1mm'])} | {_f(1e3 * _num(raw['median_distance_m']), 2)} mm | "
+        f"{_ms(raw['time_per_goal_single_s'])} | {_f(raw['goals_per_s_batched'])} | "
+        f"{_ratio(one['goals_per_s_batched'], raw['goals_per_s_batched'])} | - | - | - |"
+    ]
+
+
+def scratch_lines(report: dict) -> list[str]:
+    lines = [
+        "## (e) PI^BB from scratch on spatial arms (issue 11 item 5)",
+        "",
+        "Part (b)'s held-out goals, all goals of a robot in one batched `rtla.solve` from "
+        "theta = 0 (100 updates, K = 20; restarts run in the same batch for the same "
+        "updates). Target: >= 99.5 % within 5 mm within 100 updates.",
+        "",
+        "| robot | run | restarts | goals | within R_c | within 5 mm | within 1 mm | median "
+        "| 99th percentile | roll-outs per goal | time per goal (load) |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for name, rows in report.items():
+        for label, r in rows.items():
+            if not isinstance(r, dict):
+                continue
+            lines.append(
+                f"| {name} | {label} | {r['restarts']} | {rows['goals']} | "
+                f"{_pct(r['within_rc'])} | {_pct(r['within_5mm'])} | {_pct(r['within_1mm'])} | "
+                f"{_f(1e3 * _num(r['median_distance_m']), 2)} mm | "
+                f"{_f(1e3 * _num(r['p99_distance_m']), 1)} mm | {_f(r['rollouts_per_goal'])} | "
+                f"{_ms(r['time_per_goal_s'])} ({_f(r['load_average'], 1)}) |"
+            )
+    return [*lines, ""]
+
+
+def _load(value) -> float:
+    """A 1-min load average (``runs`` keeps all three, ``part_runs`` the first)."""
+    return _num(value[0] if isinstance(value, list | tuple) else value)
+
+
+def _runs_lines(report: dict) -> list[str]:
+    """When, how long and at what load each part was last measured: ``part_runs`` (per
+    part) where a run recorded it, else the last run of ``runs`` that measured the part."""
+    runs, per_part = report.get("runs") or [], report.get("part_runs") or {}
+    if len(runs) < 2:  # one run: the header above says it all
+        return []
+    lines = ["Each part as last measured (a run of some parts is merged into these results):", ""]
+    for part in ("overhead", "a", "b", "c", "e"):
+        r, together = per_part.get(part), ""
+        if r is None:
+            r = next((run for run in reversed(runs) if part in run["parts"]), None)
+            if r is None or "wall_time_s" not in r:
+                continue
+            if len(r["parts"]) > 1:
+                together = f" (parts {', '.join(r['parts'])} together)"
+        command = f"`{r['command']}`, " if "command" in r else "the first full run, "
+        lines.append(
+            f"- {part}: {command}{r.get('date', '-')}, {r['wall_time_s'] / 60:.1f} min"
+            f"{together}, 1-min load average {_load(r['load_average_start']):.1f} at the "
+            f"start and {_load(r['load_average_end']):.1f} at the end"
+        )
+    return [*lines, ""]
+
+
 def markdown(report: dict) -> str:
     v = report["versions"]
     lines = [
@@ -289,7 +363,8 @@ def markdown(report: dict) -> str:
         "Command: `python benchmarks/bench_peers.py`"
         + (" --quick (smoke run)" if report["quick"] else "")
         + f"; {report['machine']}, one BLAS thread; "
-        f"wall time {report['wall_time_s'] / 60:.1f} min; "
+        + ("the first run's " if len(report.get("runs") or []) > 1 else "")
+        + f"wall time {report['wall_time_s'] / 60:.1f} min; "
         f"1-min load average {report['load_average_start'][0]:.1f} at the start and "
         f"{report['load_average_end'][0]:.1f} at the end (a shared machine: absolute times "
         "are inflated, ratios within one table were measured side by side).",
@@ -303,25 +378,15 @@ def markdown(report: dict) -> str:
         + ".",
         "",
     ]
-    runs = report.get("part_runs", {})
-    if runs:
-        lines += [
-            "Parts run since (`--parts ... --merge`; a part not listed is from the run above):",
-            "",
-            *[
-                f"- {part}: `{r['command']}`, {r['date']}, {r['wall_time_s'] / 60:.1f} min, "
-                f"1-min load average {r['load_average_start']:.1f} at the start and "
-                f"{r['load_average_end']:.1f} at the end"
-                for part, r in runs.items()
-            ],
-            "",
-        ]
+    lines += _runs_lines(report)
     if "solve_overhead" in report:
         lines += overhead_lines(report["solve_overhead"])
     if "optimisers" in report:
         lines += optimiser_lines(report["optimisers"])
     if "spatial" in report:
         lines += spatial_lines(report["spatial"])
+    if "from_scratch" in report:
+        lines += scratch_lines(report["from_scratch"])
     if "cost_scaling" in report:
         lines += scaling_lines(report)
     return "\n".join(lines) + "\n"

@@ -18,7 +18,7 @@ from rtla.arms.base import Arm
 from rtla.errors import ConfigurationError
 from rtla.rtm.amortised.costs import ClosedForm, posture_cost, theta_cost
 from rtla.rtm.amortised.network import MLP
-from rtla.rtm.amortised.settings import AmortisedSettings
+from rtla.rtm.amortised.settings import LEGACY_AIM_CORRECTIONS, AmortisedSettings
 from rtla.rtm.amortised.training import TrainProgress, train
 from rtla.rtm.base import ReachTaskModel, register_model
 from rtla.task import ReachSettings
@@ -167,52 +167,103 @@ class AmortisedRTM(ReachTaskModel):
         goals, starts, _ = self.prepare(goals, starts)
         return self._candidates(goals, np.ascontiguousarray(starts))
 
+    def _model_starts(self, starts: np.ndarray) -> np.ndarray:
+        """The starts the network sees: the fixed start, or the actual ones."""
+        if self.training.start_mode == "fixed":
+            return np.broadcast_to(self.fixed_start, starts.shape)
+        return starts
+
     def _candidates(
         self, goals: np.ndarray, starts: np.ndarray, thetas: bool = True
     ) -> dict[str, np.ndarray]:
-        model_starts = starts
-        if self.training.start_mode == "fixed":
-            model_starts = np.broadcast_to(self.fixed_start, starts.shape)
-        heads, _ = self.head_outputs(goals, model_starts)
+        heads, _ = self.head_outputs(goals, self._model_starts(starts))
+        return self._cost_heads(heads, goals, starts, thetas)
+
+    def _executable(self, heads: np.ndarray, starts: np.ndarray) -> np.ndarray:
+        """Raw head outputs ``(G, H, ...)`` as what is executed from ``starts``: final
+        postures ``(G, H, N)``, or thetas ``(G, H, B, N)`` (for a fixed-start model plus
+        the minimum-effort move from the fixed start to the actual one), float64."""
+        executable = heads.astype(float)
+        if self.training.output == "theta" and self.training.start_mode == "fixed":
+            # same final postures from the actual start: add the minimum-effort move
+            shift = self.closed_form.thetas_from_postures(self._model_starts(starts), starts)
+            executable += shift[:, None]
+        return executable
+
+    def _cost_heads(
+        self, heads: np.ndarray, goals: np.ndarray, starts: np.ndarray, thetas: bool = True
+    ) -> dict[str, np.ndarray]:
+        """Closed-form cost and distance (to ``goals``) of raw head outputs ``(G, H, ...)``
+        executed from ``starts``; the postures (posture output) and thetas (when asked)."""
         closed = self.closed_form
         weight = self.settings.reach_weight
+        executable = self._executable(heads, starts)
         out: dict[str, np.ndarray] = {}
         if self.training.output == "posture":
-            postures = heads.astype(float)
             cost, _, distance = posture_cost(
-                closed, postures, starts[:, None], goals[:, None], weight, False
+                closed, executable, starts[:, None], goals[:, None], weight, False
             )
-            out["postures"] = postures
+            out["postures"] = executable
             if thetas:
-                out["thetas"] = closed.thetas_from_postures(postures, starts[:, None])
+                out["thetas"] = closed.thetas_from_postures(executable, starts[:, None])
         else:
-            all_thetas = heads.astype(float)
-            if self.training.start_mode == "fixed":
-                # same final postures from the actual start: add the minimum-effort move
-                shift = closed.thetas_from_postures(model_starts, starts)
-                all_thetas = all_thetas + shift[:, None]
             cost, _, distance = theta_cost(
-                closed, all_thetas, starts[:, None], goals[:, None], weight, False
+                closed, executable, starts[:, None], goals[:, None], weight, False
             )
-            out["thetas"] = all_thetas
+            out["thetas"] = executable
         out.update(cost=cost, distance=distance)
         return out
 
     def _predict(self, goals: np.ndarray, starts: np.ndarray) -> np.ndarray:
-        """The cheapest head's theta for every goal, ``(G, B, N)`` (in cache-sized chunks)."""
+        """The cheapest head's theta for every goal, ``(G, B, N)`` (in cache-sized chunks),
+        after :attr:`AmortisedSettings.aim_corrections` aim corrections."""
         out = np.empty((goals.shape[0], *self.theta_shape))
         for begin in range(0, goals.shape[0], PREDICT_CHUNK):
             end = begin + PREDICT_CHUNK
-            chunk_starts = starts[begin:end]
-            candidates = self._candidates(goals[begin:end], chunk_starts, thetas=False)
+            chunk_goals, chunk_starts = goals[begin:end], starts[begin:end]
+            candidates = self._candidates(chunk_goals, chunk_starts, thetas=False)
             best = np.argmin(candidates["cost"], axis=1)
-            rows = np.arange(best.size)
-            if "postures" in candidates:
-                postures = candidates["postures"][rows, best]
-                out[begin:end] = self.closed_form.thetas_from_postures(postures, chunk_starts)
+            key = "postures" if "postures" in candidates else "thetas"
+            chosen = candidates[key][np.arange(best.size), best]
+            if self.training.aim_corrections:
+                chosen = self._aim(chunk_goals, chunk_starts, best, chosen)
+            if key == "postures":
+                out[begin:end] = self.closed_form.thetas_from_postures(chosen, chunk_starts)
             else:
-                out[begin:end] = candidates["thetas"][rows, best]
+                out[begin:end] = chosen
         return out
+
+    def _aim(
+        self, goals: np.ndarray, starts: np.ndarray, head: np.ndarray, chosen: np.ndarray
+    ) -> np.ndarray:
+        """:attr:`AmortisedSettings.aim_corrections` aim corrections of the answers
+        ``chosen`` (postures ``(G, N)`` or thetas ``(G, B, N)``) of heads ``head``
+        ``(G,)``: the same head asked for the goal shifted against the miss accumulated
+        so far, its answer kept where it ends closer to the goal."""
+        rows = np.arange(head.size)
+        model_starts = self._model_starts(starts)
+        reached = self._reached(chosen, starts)
+        miss = reached - goals
+        distance = np.sqrt(np.sum(miss * miss, axis=-1))
+        target = goals
+        for _ in range(self.training.aim_corrections):
+            target = target - miss
+            heads, _ = self.head_outputs(target, model_starts)
+            again = self._executable(heads[rows, head][:, None], starts)[:, 0]
+            again_reached = self._reached(again, starts)
+            again_miss = again_reached - goals
+            again_distance = np.sqrt(np.sum(again_miss * again_miss, axis=-1))
+            closer = again_distance < distance
+            chosen = np.where(_column(closer, chosen.ndim), again, chosen)
+            miss = np.where(closer[:, None], again_miss, miss)
+            distance = np.where(closer, again_distance, distance)
+        return chosen
+
+    def _reached(self, chosen: np.ndarray, starts: np.ndarray) -> np.ndarray:
+        """Where the chosen postures ``(G, N)`` or thetas ``(G, B, N)`` end, ``(G, p)``."""
+        if self.training.output == "posture":
+            return self.arm.forward(chosen)
+        return self.arm.forward(starts + np.einsum("b,gbn->gn", self.closed_form.h, chosen))
 
     # ------------------------------------------------------------------- saving
     def config(self) -> dict[str, Any]:
@@ -242,7 +293,8 @@ class AmortisedRTM(ReachTaskModel):
         settings: ReachSettings,
     ) -> AmortisedRTM:
         """Rebuild from :meth:`config` and :meth:`arrays`."""
-        model = cls(arm, settings, AmortisedSettings.from_kwargs(**config["training"]))
+        training = {"aim_corrections": LEGACY_AIM_CORRECTIONS, **config["training"]}
+        model = cls(arm, settings, AmortisedSettings.from_kwargs(**training))
         pairs = sum(1 for key in arrays if key.startswith("w"))
         if pairs:
             weights = []
@@ -280,6 +332,11 @@ class AmortisedRTM(ReachTaskModel):
         """
         train(self, seed, progress, checkpoint)
         return self
+
+
+def _column(mask: np.ndarray, ndim: int) -> np.ndarray:
+    """``(G,)`` mask shaped to broadcast over ``(G, ...)`` arrays of ``ndim`` dimensions."""
+    return mask.reshape(-1, *([1] * (ndim - 1)))
 
 
 __all__ = ["PREDICT_CHUNK", "AmortisedRTM"]
