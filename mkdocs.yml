@@ -70,6 +70,7 @@ nav:
       - Spatial arms: benchmarks/spatial.md
       - MuJoCo: benchmarks/mujoco.md
       - Models in MuJoCo: benchmarks/dynamic.md
+      - Closed loop in MuJoCo: benchmarks/closed_loop.md
       - Babbling in MuJoCo: benchmarks/dynamic_babble.md
       - Robot limits: benchmarks/limits.md
       - Autodiff: benchmarks/autodiff.md

@@ -161,16 +161,19 @@ def markdown(report: dict) -> str:
         "",
         f"`benchmarks/bench_closed_loop.py` on {report['machine']}: {report['n_goals']} "
         "held-out area-uniform goals per arm, default start, R_c = 1 % of the reach, PD "
-        "servos with the default gains. Servo-corrected model (profile "
-        f"`{report['profile']}`) with its closed-loop segments learnt on perturbed arms "
-        f"(origin `{report['origin']}`), re-planned every {report['every']:g} s. "
+        "servos with the default gains. Servo-corrected model (plan profile per row), "
+        "re-planned every DT s by the origin of the row (`predictive`: through a "
+        "simulator of the arm identified online from its measured motion, nothing "
+        "learnt; `reference`: offsets learnt from segments on perturbed arms). "
         "Perturbed: every goal on its own copy of the model (masses and inertias x "
-        "U(0.8, 1.2), damping x U(0.5, 2), servo gains x U(0.8, 1.2); seed 7).",
+        "U(0.8, 1.2), damping x U(0.5, 2), servo gains x U(0.8, 1.2); seed 7). Rows "
+        "may come from several runs (`--arms` replaces its arms' rows).",
         "",
-        "| arm | T | nominal, open loop | nominal, closed loop | nominal + 10 updates | "
-        "perturbed, open loop | perturbed, closed loop | training (base + correction + "
-        "segments) | budget | query single | one re-plan single / batched per goal | load |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| arm | T | profile | origin, DT | nominal, open loop | nominal, closed loop | "
+        "nominal + 10 updates | perturbed, open loop | perturbed, closed loop | training "
+        "(base + correction + segments) | budget | query single | one re-plan single / "
+        "batched per goal | load |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
 
     def cell(m: dict) -> str:

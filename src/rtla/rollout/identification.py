@@ -107,11 +107,15 @@ class ModelPool:
         self.parameters = parameters
         self._copies: list[Any] = []
 
+    def reserve(self, count: int) -> None:
+        """Make ``count`` copies now (not during the first identification)."""
+        while len(self._copies) < count:
+            self._copies.append(copy.copy(self.parameters.model))
+
     def models(self, log_factors: np.ndarray) -> list[Any]:
         """One model per row of ``log_factors`` ``(R, P)`` (valid until the next call)."""
         rows = len(log_factors)
-        while len(self._copies) < rows:
-            self._copies.append(copy.copy(self.parameters.model))
+        self.reserve(rows)
         chosen = self._copies[:rows]
         for model, row in zip(chosen, log_factors, strict=True):
             self.parameters.apply(model, row)

@@ -139,6 +139,8 @@ class PredictiveReplanner:
         #: The current estimate of every reach's log-factors ``(G, P)``.
         self.log_factors = np.zeros((len(starts), self.parameters.count))
         self._pool = ModelPool(self.parameters)
+        if self.parameters.count:  # the identification's models, made once per batch
+            self._pool.reserve(len(starts) * (self.parameters.count + 1))
         self._last_end: np.ndarray | None = None
         self._last_remaining: float | None = None
 
