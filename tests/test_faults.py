@@ -3,7 +3,7 @@ an empty store, read-only model folders, cyclic URDFs.
 
 Every ``rtla`` run here is a subprocess in its own session, so that everything it
 started shares its process group: after a kill no process of that group may survive
-(``_group_members`` scans /proc). The moments of the signals are drawn from a seeded
+(``process_groups.group_members`` scans /proc). The moments of the signals are drawn from a seeded
 generator (after the run has written its store, so they fall inside the babbling).
 The result of an interrupted and resumed run is compared with an uninterrupted one:
 every stored number, bit for bit (the timing columns aside).
@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from process_groups import assert_no_survivor
 from rtla.babbling import BabbleConfig, run_babble
 from rtla.errors import ConfigurationError
 from rtla.store import STORE_NAME, BabbleStore, StoreLock
@@ -75,31 +76,6 @@ def _rtla(args: list[str], timeout: float = 120, **options) -> subprocess.Comple
         timeout=timeout,
         **options,
     )
-
-
-def _group_members(pgid: int) -> list[int]:
-    """Live processes of process group ``pgid`` (zombies and this process excluded)."""
-    members = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-        except OSError:
-            continue
-        fields = stat[stat.rindex(")") + 2 :].split()
-        if int(fields[2]) == pgid and fields[0] != "Z" and int(entry.name) != os.getpid():
-            members.append(int(entry.name))
-    return members
-
-
-def _assert_no_survivor(pgid: int, within_s: float = 10.0) -> None:
-    deadline = time.monotonic() + within_s
-    while (left := _group_members(pgid)) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    for pid in left:  # leave no orphan behind the failing test either
-        os.kill(pid, signal.SIGKILL)
-    assert not left, f"processes {left} survived their run"
 
 
 def _tasks_done(path: Path) -> int:
@@ -185,7 +161,7 @@ def test_sigint_sigterm_sigkill_at_random_moments_then_resume_equals_an_uninterr
         else:
             process.send_signal(getattr(signal, how))
         _, stderr = process.communicate(timeout=60)
-        _assert_no_survivor(process.pid)
+        assert_no_survivor(process.pid)
         assert process.returncode != 0, f"the run ended before {how}"
         done = _tasks_done(store)
         assert 0 < done < GOALS and done % 10 == 0  # whole chunks only
@@ -224,7 +200,7 @@ def test_a_second_writer_is_refused_with_one_line_naming_the_first(tmp_path):
     finally:
         first.send_signal(signal.SIGKILL)
         first.communicate(timeout=60)
-    _assert_no_survivor(first.pid)
+    assert_no_survivor(first.pid)
     # The kernel released the dead writer's lock (a resume would take it).
     StoreLock(out / STORE_NAME).acquire().release()
 
@@ -429,7 +405,7 @@ def test_an_interrupted_training_resumes_from_its_checkpoint_and_ends_bit_identi
         process.send_signal(signum)
         steps += [int(line) for line in process.stdout.read().split()]
         assert process.wait(timeout=60) == -signum
-        _assert_no_survivor(process.pid)
+        assert_no_survivor(process.pid)
         from rtla.rtm.amortised.checkpoint import saved_step
 
         saved = saved_step(checkpoint)

@@ -28,6 +28,7 @@ import numpy as np
 import pytest
 
 import rtla
+from process_groups import assert_no_survivor
 from rtla import _startup
 
 SRC = Path(__file__).resolve().parents[1] / "src"
@@ -36,31 +37,6 @@ REACH = ["reach", "--arm", "planar:1,1", "--goal", "0.5", "0.5", "--updates", "2
 #: The module whose import line (``-X importtime``) says the start-up guard is in place.
 CUE = "rtla._startup"
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals, /proc")
-
-
-def _group_members(pgid: int) -> list[int]:
-    """Live processes of process group ``pgid`` (zombies and this process excluded)."""
-    members = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-        except OSError:
-            continue
-        fields = stat[stat.rindex(")") + 2 :].split()
-        if int(fields[2]) == pgid and fields[0] != "Z" and int(entry.name) != os.getpid():
-            members.append(int(entry.name))
-    return members
-
-
-def _assert_no_survivor(pgid: int, within_s: float = 10.0) -> None:
-    deadline = time.monotonic() + within_s
-    while (left := _group_members(pgid)) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    for pid in left:  # leave no orphan behind the failing test either
-        os.kill(pid, signal.SIGKILL)
-    assert not left, f"processes {left} survived their run"
 
 
 def _imported(stderr: bytes, module: str) -> bool:
@@ -98,7 +74,7 @@ def _signalled_at(signum: int, delay_s: float) -> tuple[int, str]:
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)
             process.wait()
-        _assert_no_survivor(process.pid)
+        assert_no_survivor(process.pid)
     return process.returncode, (seen + rest).decode()
 
 
