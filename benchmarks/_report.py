@@ -26,3 +26,19 @@ def write_report(name: str, report: dict, markdown: str) -> None:
     (RESULTS / f"{name}.json").write_text(json.dumps(report, indent=2) + "\n")
     (RESULTS / f"{name}.md").write_text(markdown)
     print(f"wrote {RESULTS / f'{name}.json'} and {RESULTS / f'{name}.md'}")
+
+
+def merged_arm_rows(name: str, measured: list[dict], n_goals: int, order: list[str]) -> list[dict]:
+    """The rows of ``results/NAME.json`` with the arms just ``measured`` replaced (a run of
+    some arms keeps the others' rows, if they were measured on as many goals), sorted by
+    ``order`` (arm specs)."""
+    previous = RESULTS / f"{name}.json"
+    if not previous.exists():
+        return measured
+    old = json.loads(previous.read_text())
+    if old.get("n_goals") != n_goals:
+        return measured
+    fresh = {arm["arm"] for arm in measured}
+    arms = [a for a in old["arms"] if a["arm"] not in fresh] + measured
+    arms.sort(key=lambda a: order.index(a["arm"]) if a["arm"] in order else len(order))
+    return arms

@@ -27,13 +27,12 @@ for _variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_variable] = "1"
 
 import argparse  # noqa: E402
-import json  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 import rtla  # noqa: E402
-from _report import RESULTS, machine_description, write_report  # noqa: E402
+from _report import machine_description, merged_arm_rows, write_report  # noqa: E402
 from rtla.rollout.mujoco import MujocoRollout  # noqa: E402
 from rtla.rtm import AmortisedRTM, ServoCorrectedRTM, refine  # noqa: E402
 from rtla.sampling import sample_goals  # noqa: E402
@@ -146,15 +145,8 @@ def main() -> None:
     steps = 1500 if arguments.quick else rtla.rtm.AmortisedSettings().steps
     samples = 1500 if arguments.quick else 4000
     measured = [benchmark_arm(a, n_goals, steps, samples) for a in arguments.arms.split(",")]
-    previous = RESULTS / "dynamic.json"
-    arms = measured
-    if previous.exists() and not arguments.quick:  # a subset of arms replaces their rows
-        old = json.loads(previous.read_text())
-        if old.get("n_goals") == n_goals:
-            fresh = {arm["arm"] for arm in measured}
-            arms = [a for a in old["arms"] if a["arm"] not in fresh] + measured
-            order = [ARMS[label][0] for label in ARMS]
-            arms.sort(key=lambda a: order.index(a["arm"]) if a["arm"] in order else len(order))
+    order = [ARMS[label][0] for label in ARMS]
+    arms = measured if arguments.quick else merged_arm_rows("dynamic", measured, n_goals, order)
     report = {
         "machine": machine_description(),
         "n_goals": n_goals,
