@@ -42,3 +42,11 @@ def merged_arm_rows(name: str, measured: list[dict], n_goals: int, order: list[s
     arms = [a for a in old["arms"] if a["arm"] not in fresh] + measured
     arms.sort(key=lambda a: order.index(a["arm"]) if a["arm"] in order else len(order))
     return arms
+
+
+def success_cell(metrics: dict) -> str:
+    """A table cell: success within R_c (median / p95 distance in mm)."""
+    return (
+        f"{100 * metrics['success_rate']:.1f} % ({1000 * metrics['median_distance_m']:.1f} / "
+        f"{1000 * metrics['p95_distance_m']:.1f} mm)"
+    )

@@ -37,7 +37,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 import rtla  # noqa: E402
-from _report import machine_description, merged_arm_rows, write_report  # noqa: E402
+from _report import machine_description, merged_arm_rows, success_cell, write_report  # noqa: E402
 from rtla.evaluate_closed_loop import closed_loop_metrics  # noqa: E402
 from rtla.rollout.closed_loop import ORIGINS  # noqa: E402
 from rtla.rollout.mujoco import MujocoRollout  # noqa: E402
@@ -175,11 +175,7 @@ def markdown(report: dict) -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
 
-    def cell(m: dict) -> str:
-        return (
-            f"{100 * m['success_rate']:.1f} % ({1000 * m['median_distance_m']:.1f} / "
-            f"{1000 * m['p95_distance_m']:.1f} mm)"
-        )
+    cell = success_cell
 
     for arm in report["arms"]:
         t = arm["training_time_s"]

@@ -32,7 +32,7 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 import rtla  # noqa: E402
-from _report import machine_description, merged_arm_rows, write_report  # noqa: E402
+from _report import machine_description, merged_arm_rows, success_cell, write_report  # noqa: E402
 from rtla.rollout.mujoco import MujocoRollout  # noqa: E402
 from rtla.rtm import AmortisedRTM, ServoCorrectedRTM, refine  # noqa: E402
 from rtla.sampling import sample_goals  # noqa: E402
@@ -110,11 +110,7 @@ def markdown(report: dict) -> str:
         "|---|---|---|---|---|---|---|---|---|",
     ]
 
-    def cell(m: dict) -> str:
-        return (
-            f"{100 * m['success_rate']:.1f} % ({1000 * m['median_distance_m']:.1f} / "
-            f"{1000 * m['p95_distance_m']:.1f} mm)"
-        )
+    cell = success_cell
 
     for arm in report["arms"]:
         t = arm["training_time_s"]
