@@ -74,6 +74,43 @@ def test_the_rest_to_rest_profile_moves_by_one_and_ends_at_rest():
     assert effort > least  # ending at rest costs effort
 
 
+def _mode_response(accelerations: np.ndarray, mode: complex, dt: float) -> complex:
+    """z(T) of z' = mode z + a(t), a(t) impulses dt a_k at t_k, by stepping z."""
+    z = 0j
+    for a in accelerations:
+        z = np.exp(mode * dt) * z + dt * a
+    return z
+
+
+def test_the_zero_vibration_profile_moves_by_one_and_leaves_its_mode_at_rest():
+    basis = rtla.ReachSettings().basis()
+    closed = rtla.ClosedFormRollout(basis)
+    mode = complex(-2.8, 20.9)  # a lightly damped mode near 3.3 Hz
+    profile = closed.zero_vibration_profile(mode)
+    moves = np.array([0.3, -0.2, 1.1])
+    stepped = rtla.SteppedRollout(basis).trajectory(closed.thetas_for_moves(moves, profile), 0)
+    np.testing.assert_allclose(stepped.q[-1], moves, atol=1e-12)
+    unit = basis.accelerations(profile[:, None])[1:, 0]  # the profile's accelerations
+    scale = np.abs(unit).sum() * basis.step
+    assert abs(_mode_response(unit, mode, basis.step)) < 1e-9 * scale
+    # insensitive to the mode's frequency: a 10 % error leaves far less than the
+    # rest-to-rest profile does
+    rest = basis.accelerations(closed.rest_to_rest_profile[:, None])[1:, 0]
+    for factor in (0.9, 1.1):
+        shaped = abs(_mode_response(unit, mode * factor, basis.step))
+        assert shaped < 0.1 * abs(_mode_response(rest, mode * factor, basis.step))
+
+
+def test_the_slowest_servo_mode_of_a_critically_damped_link_is_its_servo_pole():
+    from rtla.rollout.controllers import slowest_servo_mode
+
+    arm = rtla.arm_from_spec("planar:0.5")
+    rollout = MujocoRollout.for_arm(arm, rtla.ReachSettings().basis(), servo_frequency=10.0)
+    mode = slowest_servo_mode(rollout.model, arm.default_start())
+    # one joint, kp = m w^2, kv = 2 m w: a double real pole at -w, nothing oscillates
+    np.testing.assert_allclose(mode, -2 * np.pi * 10.0, rtol=1e-4)
+
+
 @pytest.mark.parametrize(
     ("every", "expected"), [(0.1, (5, 10, 15, 20)), (0.2, (10, 20)), (0.02, tuple(range(1, 23)))]
 )

@@ -61,3 +61,22 @@ def test_an_unfitted_correction_refuses_to_predict():
         model.predict(np.array([[0.3, 0.4]]))
     with pytest.raises(ConfigurationError, match="trained base model"):
         model.fit(MujocoRollout.for_arm(ARM, rtla.ReachSettings().basis()))
+
+
+def test_a_zero_vibration_model_finds_its_mode_and_saves_it(trained, tmp_path):
+    settings, simulator, base, _ = trained
+    model = ServoCorrectedRTM(
+        ARM, settings, base=base, rounds=1, samples=200, steps=50, profile="zero_vibration"
+    ).fit(simulator, seed=2)
+    from rtla.rollout.controllers import slowest_servo_mode
+
+    assert model.mode == slowest_servo_mode(simulator.model, ARM.default_start())
+    goals = sample_goals(ARM, 5, np.random.default_rng(6))
+    thetas = model.predict(goals)
+    profile = model.closed.zero_vibration_profile(model.mode * model.mode_scale)
+    moves = model.closed.final_configuration(thetas, ARM.default_start()) - ARM.default_start()
+    np.testing.assert_allclose(thetas, model.closed.thetas_for_moves(moves, profile), atol=1e-9)
+    save_model(model, tmp_path / "zv")
+    loaded = load_model(tmp_path / "zv")
+    assert loaded.profile == "zero_vibration" and loaded.mode == model.mode
+    np.testing.assert_array_equal(loaded.predict(goals), thetas)

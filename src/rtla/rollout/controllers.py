@@ -191,6 +191,34 @@ def add_pd_actuators(spec: Any, joint_names: list[str], kp: np.ndarray, kv: np.n
         velocity.set_to_velocity(kv=float(gain))
 
 
+def slowest_servo_mode(model: Any, configuration: np.ndarray) -> complex:
+    """The eigenvalue (rad/s, upper half-plane) of the slowest oscillating mode of the
+    arm held by its PD servos (:func:`add_pd_actuators`, the first ``2 N`` actuators),
+    linearised at ``configuration``: ``M e'' + (D + K_v) e' + K_p e = 0``; a real pole
+    when no mode oscillates."""
+    import mujoco
+
+    n = int(np.asarray(configuration).size)
+    data = mujoco.MjData(model)
+    data.qpos[:n] = configuration
+    mujoco.mj_forward(model, data)
+    inertia = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, inertia)
+    inertia = inertia[:n, :n]
+    stiffness = np.diag(model.actuator_gainprm[:n, 0])
+    damping = np.diag(model.actuator_gainprm[n : 2 * n, 0] + model.dof_damping[:n])
+    system = np.block(
+        [
+            [np.zeros((n, n)), np.eye(n)],
+            [-np.linalg.solve(inertia, stiffness), -np.linalg.solve(inertia, damping)],
+        ]
+    )
+    poles = np.linalg.eigvals(system)
+    upper = poles[poles.imag > 1e-9]
+    chosen = upper if upper.size else poles
+    return complex(chosen[np.argmin(np.abs(chosen))])
+
+
 def add_motors(spec: Any, joint_names: list[str], effort: np.ndarray) -> None:
     """A ``motor`` actuator per joint (the feed-forward torque), control limited to
     the joint's effort limit where it has one."""
@@ -228,5 +256,6 @@ __all__ = [
     "effort_usage",
     "limit_joint_efforts",
     "servo_targets",
+    "slowest_servo_mode",
     "spline_matrix",
 ]

@@ -125,6 +125,26 @@ class ClosedFormRollout:
         weights = np.linalg.solve(constraints.T @ solved, np.array([1.0, 0.0]))
         return solved @ weights
 
+    def zero_vibration_profile(self, mode: complex) -> np.ndarray:
+        """``v`` of shape ``(B,)``: ``theta_n = d_n v`` moves joint n by ``d_n`` and leaves a
+        lightly damped mode ``exp(mode t)`` of the servo-driven arm (``mode``: its
+        eigenvalue, rad/s) unexcited at ``T``, and insensitive to its frequency: the
+        mode's response to the planned accelerations ``a_k = v^T g(t_k)``,
+        ``r(mode) = dt sum_k a_k exp(mode (T - t_k))``, and its derivative ``dr/dmode``
+        are zero (a zero-vibration-derivative shaper; with B > 5 the least effort one)."""
+        times = self.basis.times[1:]
+        weights = self.basis.step * np.exp(mode * (self.basis.duration - times))
+        rows = [weights, weights * (self.basis.duration - times)]
+        applied = self.basis.matrix[1:]
+        responses = [row @ applied for row in rows]
+        parts = [part for r in responses for part in (r.real, r.imag)]
+        constraints = np.stack([self.final_vector, *parts], axis=1)  # (B, 5)
+        solved = np.linalg.lstsq(self.gram, constraints, rcond=None)[0]
+        wanted = np.zeros(constraints.shape[1])
+        wanted[0] = 1.0
+        multipliers = np.linalg.lstsq(constraints.T @ solved, wanted, rcond=None)[0]
+        return solved @ multipliers
+
     def thetas_for_moves(self, moves: np.ndarray, profile: np.ndarray | None = None) -> np.ndarray:
         """Thetas ``(..., B, N)`` that move the joints by ``moves`` ``(..., N)``: the
         minimum-effort ones, or those of another ``profile`` ``(B,)``."""

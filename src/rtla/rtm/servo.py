@@ -43,8 +43,9 @@ from rtla.sampling import sample_goals
 from rtla.task import ReachSettings
 
 #: Plan profiles of the commands: minimum effort (ends at its peak velocity; the
-#: default, and that of every file without the key) or rest to rest (ends at rest).
-PROFILES = ("minimum_effort", "rest_to_rest")
+#: default, and that of every file without the key), rest to rest (ends at rest) or
+#: zero vibration (leaves the servo-driven arm's slowest mode unexcited at T).
+PROFILES = ("minimum_effort", "rest_to_rest", "zero_vibration")
 #: Roll-outs per simulator call while babbling (bounds the memory of a dynamic roll-out).
 SLICE = 1024
 #: Called after every babbling round with (round, rounds, record dict).
@@ -67,7 +68,16 @@ class ServoCorrectedRTM(ReachTaskModel):
     profile
         The commands' plan profile, one of :data:`PROFILES`: ``"minimum_effort"``
         (:attr:`ClosedFormRollout.minimum_effort_profile`) or ``"rest_to_rest"``
-        (:attr:`ClosedFormRollout.rest_to_rest_profile`, ends at rest).
+        (:attr:`ClosedFormRollout.rest_to_rest_profile`, ends at rest) or
+        ``"zero_vibration"`` (:meth:`ClosedFormRollout.zero_vibration_profile` for the
+        slowest oscillating mode of the executing arm held by its servos,
+        :func:`~rtla.rollout.controllers.slowest_servo_mode` at the default start,
+        found by :meth:`fit`; its frequency scaled by ``mode_scale``).
+    mode_scale
+        Factor on the frequency of the zero-vibration profile's mode (the reach moves
+        the arm away from where the mode is linearised; 0.9 made the human arm's end
+        least sensitive to perturbed arms, among 0.6-1.0, on goals and arms other than
+        the benchmark's).
     """
 
     kind = "servo_corrected"
@@ -84,6 +94,7 @@ class ServoCorrectedRTM(ReachTaskModel):
         hidden: int = 128,
         steps: int = 3000,
         profile: str = "minimum_effort",
+        mode_scale: float = 0.9,
     ) -> None:
         super().__init__(arm, settings)
         if profile not in PROFILES:
@@ -96,11 +107,9 @@ class ServoCorrectedRTM(ReachTaskModel):
         self.hidden = integer(hidden, "hidden", minimum=1)
         self.steps = integer(steps, "steps", minimum=1)
         self.closed = ClosedFormRollout(self.settings.basis())
-        self._profile = (
-            self.closed.minimum_effort_profile
-            if profile == "minimum_effort"
-            else self.closed.rest_to_rest_profile
-        )
+        self.mode_scale = positive(mode_scale, "mode_scale")
+        #: The servo mode of the zero-vibration profile (rad/s; found by :meth:`fit`).
+        self.mode: complex | None = None
         self.network: MLP | None = None
         self.scales: dict[str, np.ndarray] = {}
         self.history: list[dict[str, float]] = []
@@ -108,6 +117,17 @@ class ServoCorrectedRTM(ReachTaskModel):
         self.segments: SegmentLag | None = None
 
     # --------------------------------------------------------------- the map
+    @property
+    def _profile(self) -> np.ndarray:
+        if self.profile == "minimum_effort":
+            return self.closed.minimum_effort_profile
+        if self.profile == "rest_to_rest":
+            return self.closed.rest_to_rest_profile
+        if self.mode is None:
+            raise ConfigurationError("the zero-vibration profile's mode is found by fit()")
+        scaled = self.mode * self.mode_scale
+        return self.closed.zero_vibration_profile(scaled)
+
     @property
     def is_fitted(self) -> bool:
         """Whether the correction has been learnt."""
@@ -174,6 +194,12 @@ class ServoCorrectedRTM(ReachTaskModel):
             raise ConfigurationError("a servo-corrected model needs a trained base model")
         rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         n = self.n_joints
+        if self.profile == "zero_vibration" and self.mode is None:
+            if not hasattr(rollout, "model"):
+                raise ConfigurationError("the zero-vibration profile needs a MuJoCo roll-out")
+            from rtla.rollout.controllers import slowest_servo_mode
+
+            self.mode = slowest_servo_mode(rollout.model, self.arm.default_start())
         inputs, targets = [], []
         for round_index in range(self.rounds):
             started = time.perf_counter()
@@ -316,6 +342,8 @@ class ServoCorrectedRTM(ReachTaskModel):
             "hidden": self.hidden,
             "steps": self.steps,
             "profile": self.profile,
+            "mode_scale": self.mode_scale,
+            "mode": None if self.mode is None else [self.mode.real, self.mode.imag],
             "layers": len(self.network.weights) // 2 if self.network is not None else 0,
             "history": self.history,
             **({} if self.segments is None else {"segments": self.segments.config()}),
@@ -337,6 +365,9 @@ class ServoCorrectedRTM(ReachTaskModel):
             base = base_class.from_config(config["base_config"], base_arrays, arm, settings)
             options = {k: config[k] for k in ("rounds", "samples", "noise", "hidden", "steps")}
             options["profile"] = str(config.get("profile", "minimum_effort"))  # added later
+            if "mode_scale" in config:
+                options["mode_scale"] = float(config["mode_scale"])
+            mode = config.get("mode")  # added with the zero-vibration profile
             layers = int(config["layers"])
             weights = [
                 np.asarray(arrays[f"correction.w{i}"], dtype=np.float32) for i in range(2 * layers)
@@ -351,6 +382,7 @@ class ServoCorrectedRTM(ReachTaskModel):
             raise ConfigurationError(f"servo-corrected model file is incomplete: {error}") from None
         model = cls(arm, settings, base=base, **options)
         model.network, model.scales, model.segments = MLP(weights), scales, lag
+        model.mode = None if mode is None else complex(float(mode[0]), float(mode[1]))
         model.history = list(config.get("history", []))
         return model
 
