@@ -3,9 +3,11 @@
 The held-out goals of part (b) (the forward kinematics of configurations uniform within
 the joint limits, seed 2026), every goal solved by :func:`rtla.solve` from theta = 0 in
 one batch with rtla's defaults (100 updates, K = 20; on a task that charges position
-limits the default is 4 restarts in the same batch, :mod:`rtla.restarts`), and once
-more with a PI^BB option that lets the exploration floor decay for precision
-(``final_min_eigenvalue``), to show what limits the tail.
+limits the default is 9 restarts in the same batch, :mod:`rtla.restarts`, which collapse
+onto each goal's best candidate halfway), with 4 restarts (collapsing, and running apart
+to the end as the defaults did before), and with a PI^BB option that lets the
+exploration floor decay for precision (``final_min_eigenvalue``), to show what limits
+the tail.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from rtla.pibb import PIBBSettings
 #: The runs of each robot: a label and the PI^BB settings (None: rtla's defaults).
 VARIANTS: dict[str, dict] = {
     "rtla.solve, defaults": {},
+    "rtla.solve, restarts = 4": {"restarts": 4},
+    "rtla.solve, restarts = 4, restart_collapse = None": {"restarts": 4, "restart_collapse": None},
     "rtla.solve, final_min_eigenvalue = 1e-3": {"final_min_eigenvalue": 1e-3},
 }
 

@@ -94,7 +94,7 @@ def test_restarts_count_every_candidates_rollouts():
 
 def test_restarts_keep_the_best_of_the_same_candidates_run_alone():
     task = _ur5_task(UR5_GOALS[:3])
-    result = rtla.solve(task, seed=5, updates=10, restarts=2)
+    result = rtla.solve(task, seed=5, updates=10, restarts=2, restart_collapse=None)
     rng = np.random.default_rng(5)
     means = restart_means(task, np.zeros((3, *task.theta_shape)), 2, 0.5, rng)
     alone = rtla.solve(
@@ -176,3 +176,47 @@ def test_without_final_min_eigenvalue_the_floor_stays():
 def test_bad_restart_and_floor_settings(kwargs, match):
     with pytest.raises(ConfigurationError, match=match):
         rtla.PIBBSettings(**kwargs)
+
+
+def test_collapsed_restarts_equal_a_hand_written_loop_that_copies_the_best_halfway():
+    """After half the updates every candidate of a goal continues from the mean and
+    covariance of the goal's lowest-cost candidate; re-done here with PIBB by hand."""
+    task = _ur5_task(UR5_GOALS[:3])
+    result = rtla.solve(task, seed=5, updates=10, restarts=2)  # default: collapse at 0.5
+    rng = np.random.default_rng(5)
+    means = restart_means(task, np.zeros((3, *task.theta_shape)), 2, 0.5, rng)
+    expanded = task.subset(np.repeat(np.arange(3), 3))
+    optimiser = PIBB(means, seed=rng, settings=rtla.PIBBSettings(updates=10, restarts=0))
+    for update in range(10):
+        samples = optimiser.ask()
+        costs = np.stack([expanded.evaluate(samples[:, k])["cost"] for k in range(20)], 1)
+        optimiser.tell(costs)
+        if update == 4:  # the mean (sample 0) of every candidate, then copy the best's
+            best = 3 * np.arange(3) + np.argmin(costs[:, 0].reshape(3, 3), axis=1)
+            mean, covariance = optimiser.mean[best], optimiser.covariance[best]
+            after = PIBB(np.repeat(mean, 3, axis=0), seed=rng, settings=optimiser.settings,
+                         covariance=np.repeat(covariance, 3, axis=0))  # fmt: skip
+            after.updates_done[:] = optimiser.updates_done
+            optimiser = after
+    final = expanded.evaluate(optimiser.mean)
+    good = ((final["distance"] < task.radius) & (final["limits"] == 0)).reshape(3, 3)
+    cost = final["cost"].reshape(3, 3)
+    chosen = [
+        min((c for c in range(3) if good[g, c] or not good[g].any()), key=lambda c, g=g: cost[g, c])
+        for g in range(3)
+    ]
+    np.testing.assert_allclose(result.theta, optimiser.mean[3 * np.arange(3) + chosen], rtol=1e-12)
+    np.testing.assert_allclose(result.cost, cost[np.arange(3), chosen], rtol=1e-12)
+
+
+def test_continue_from_copies_means_and_covariances_and_checks_its_input():
+    rng = np.random.default_rng(0)
+    optimiser = PIBB(rng.normal(size=(4, 5, 3)), seed=1, structure="full")
+    optimiser.ask()
+    optimiser.tell(rng.normal(size=(4, optimiser.settings.rollouts)))  # tasks now differ
+    before_mean, before_cov = optimiser.mean.copy(), optimiser.covariance.copy()
+    optimiser.continue_from(np.array([2, 2, 0, 3]))
+    np.testing.assert_array_equal(optimiser.mean, before_mean[[2, 2, 0, 3]])
+    np.testing.assert_array_equal(optimiser.covariance, before_cov[[2, 2, 0, 3]])
+    with pytest.raises(ConfigurationError, match="one task per task"):
+        optimiser.continue_from(np.array([0, 1]))

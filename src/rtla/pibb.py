@@ -317,6 +317,23 @@ class PIBB:
         else:
             self.updates_done[where] += 1
 
+    def continue_from(self, sources: np.ndarray) -> None:
+        """Let every task ``t`` continue from the mean and covariance of task
+        ``sources[t]`` (``(G,)`` indices; each keeps its own update count and activity),
+        e.g. all restarts of a goal from its best candidate."""
+        sources = np.asarray(sources)
+        if sources.shape != (self.n_tasks,):
+            raise ConfigurationError(
+                f"sources must name one task per task, shape ({self.n_tasks},), "
+                f"got {sources.shape}"
+            )
+        self._mean = self._mean[sources]
+        self._covariance = self._covariance[sources]
+        self._factor = self._factor[sources]
+        if not self._diagonal:
+            self._eigenvalues = self._eigenvalues[sources]
+        self._pending = None
+
     def stop(self, mask: np.ndarray) -> None:
         """Deactivate tasks (boolean mask or indices over all G tasks)."""
         self.active[mask] = False

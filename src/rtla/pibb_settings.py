@@ -11,7 +11,7 @@ from rtla.errors import ConfigurationError
 COVARIANCE_UPDATES = ("adapt", "decay", "fixed")
 COVARIANCE_STRUCTURES = ("diagonal", "per_joint", "full")
 #: Restarts of ``restarts=None`` for a task from scratch that charges position limits.
-AUTO_RESTARTS = 4
+AUTO_RESTARTS = 9
 
 #: Named sets of settings (:meth:`PIBBSettings.preset`, ``rtla reach --preset``), each
 #: the fields it changes from the defaults. ``"default"``: the class defaults (those of
@@ -68,12 +68,17 @@ class PIBBSettings:
     restarts
         Extra initial means per task, optimised in the same batch for the same
         update budget, the lowest-cost candidate kept (:mod:`rtla.restarts`): 0
-        disables them; ``None`` (default) means :data:`AUTO_RESTARTS` (4) for a search
+        disables them; ``None`` (default) means :data:`AUTO_RESTARTS` (9) for a search
         from scratch on a task that charges position limits (the local minima of a
         joint pressed against its limit), else 0.
     restart_spread
         A restart starts with the minimum-effort move this fraction of the way from
         the start to a posture uniform within each joint's range, in (0, 1].
+    restart_collapse
+        With restarts, the fraction of ``updates`` after which every candidate of a task
+        continues from the mean and covariance of its lowest-cost one (all R + 1 then
+        refine the best basin found, as successive halving keeps only the best arm);
+        ``None`` lets the candidates run apart to the end. In (0, 1).
     plateau_updates, plateau_tolerance
         Stop a task once its mean cost improved by less than ``plateau_tolerance``
         (relative) over the last ``plateau_updates`` updates; 0 disables it.
@@ -108,6 +113,7 @@ class PIBBSettings:
     plateau_tolerance: float = 1e-3
     restarts: int | None = None
     restart_spread: float = 0.5
+    restart_collapse: float | None = 0.5
 
     def __post_init__(self) -> None:
         integer(self.updates, "updates", minimum=0)
@@ -144,6 +150,12 @@ class PIBBSettings:
         positive(self.restart_spread, "restart_spread")
         if self.restart_spread > 1:
             raise ConfigurationError(f"restart_spread must be in (0, 1], got {self.restart_spread}")
+        if self.restart_collapse is not None:
+            positive(self.restart_collapse, "restart_collapse")
+            if self.restart_collapse >= 1:
+                raise ConfigurationError(
+                    f"restart_collapse must be in (0, 1) or None, got {self.restart_collapse}"
+                )
         integer(self.plateau_updates, "plateau_updates", minimum=0)
         positive(self.plateau_tolerance, "plateau_tolerance", allow_zero=True)
 
@@ -166,6 +178,14 @@ class PIBBSettings:
         if self.restarts is not None:
             return int(self.restarts)
         return AUTO_RESTARTS if position_limits and from_scratch else 0
+
+    def collapse_update(self) -> int | None:
+        """The update after which the restarts of a task collapse onto its best
+        candidate (:attr:`restart_collapse`), or ``None``."""
+        if self.restart_collapse is None:
+            return None
+        update = round(self.restart_collapse * self.updates)
+        return update if 0 < update < self.updates else None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form (for JSON metadata)."""

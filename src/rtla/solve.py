@@ -153,8 +153,29 @@ def solve(
     else:
         initial_theta = np.asarray(initial_theta, dtype=float)
         initial_theta = np.broadcast_to(initial_theta, (n_tasks, *task.theta_shape)).copy()
+    result = _optimise(batch, seed, initial_theta, initial_covariance, progress, settings)
+    result.wall_time_s = time.perf_counter() - started
+    return _squeeze(result) if single else result
+
+
+def _optimise(
+    batch: ReachTask,
+    seed: int | np.random.Generator | None,
+    initial_theta: np.ndarray,
+    initial_covariance: np.ndarray | None,
+    progress: ProgressCallback | None,
+    settings: PIBBSettings,
+    copies: int = 1,
+) -> SolveResult:
+    """The PI^BB loop over a batch of G tasks from ``initial_theta`` ``(G, B, N)``.
+    With ``copies`` > 1 the batch holds ``copies`` consecutive candidates per goal,
+    which collapse onto each goal's lowest-cost one after
+    :meth:`~rtla.pibb.PIBBSettings.collapse_update` updates."""
+    task = batch
+    n_tasks = batch.task_shape[0]
     check_solve_sizes(settings, n_tasks, task.theta_shape, task.basis.n_steps, task.arm.dim)
     optimiser = PIBB(initial_theta, settings=settings, seed=seed, covariance=initial_covariance)
+    collapse = settings.collapse_update() if copies > 1 else None
 
     records = settings.updates + 1
     n = task.n_joints
@@ -234,6 +255,8 @@ def solve(
                 outcome["cost"] if include_mean else outcome["cost"][:, 1:],
                 keep=None if finished is None else ~finished,
             )
+        if update + 1 == collapse:
+            _collapse(optimiser, cost_history[update], copies)
         if progress is not None:
             progress(update, running)
 
@@ -253,11 +276,18 @@ def solve(
         updates=last_record.copy(),
         convergence_radius=task.radius,
         history=history,
-        wall_time_s=time.perf_counter() - started,
     )
-    if single:
-        return _squeeze(result)
     return result
+
+
+def _collapse(optimiser: PIBB, mean_cost: np.ndarray, copies: int) -> None:
+    """Let every running candidate of a goal continue from the goal's running candidate
+    of lowest mean cost (``mean_cost`` ``(G copies,)``, candidates goal-major)."""
+    running = optimiser.active.reshape(-1, copies)
+    cost = np.where(running, mean_cost.reshape(-1, copies), np.inf)
+    best = np.arange(cost.shape[0]) * copies + np.argmin(cost, axis=1)
+    sources = np.where(optimiser.active, np.repeat(best, copies), np.arange(optimiser.n_tasks))
+    optimiser.continue_from(sources)
 
 
 def _solve_restarts(
@@ -281,13 +311,14 @@ def _solve_restarts(
     if initial_covariance is not None and np.shape(initial_covariance)[0] == n_tasks:
         initial_covariance = np.repeat(np.asarray(initial_covariance), copies, axis=0)
     expanded = batch.subset(np.repeat(np.arange(n_tasks), copies))
-    candidates = solve(
+    candidates = _optimise(
         expanded,
         rng,
-        initial_theta=means,
-        initial_covariance=initial_covariance,
-        progress=progress,
-        settings=replace(settings, restarts=0),
+        means,
+        initial_covariance,
+        progress,
+        replace(settings, restarts=0),
+        copies,
     )
     within_limits = expanded.evaluate(candidates.theta)["limits"] == 0
     rows = best_candidates(candidates.cost, restarts, candidates.success & within_limits)
