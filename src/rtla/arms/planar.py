@@ -125,9 +125,10 @@ class PlanarArm(Arm):
             Positions, shape ``(..., 2)``.
         """
         absolute = np.cumsum(q, axis=-1)
-        x = np.cos(absolute) @ self.link_lengths
-        y = np.sin(absolute) @ self.link_lengths
-        return np.stack([x, y], axis=-1)
+        position = np.empty((*absolute.shape[:-1], 2))
+        position[..., 0] = np.cos(absolute) @ self.link_lengths
+        position[..., 1] = np.sin(absolute) @ self.link_lengths
+        return position  # np.stack's values, without its overhead on small batches
 
     def forward_columns(self, q_columns: np.ndarray) -> np.ndarray:
         """End-effector positions of configurations stored as columns, ``(N, S) -> (2, S)``.

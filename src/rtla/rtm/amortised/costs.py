@@ -105,28 +105,34 @@ def _final_posture_cost(
     gradient: bool,
     effort: np.ndarray,
     effort_gradient: np.ndarray | None,
+    position: np.ndarray | None = None,
 ) -> CostAndGradient:
     """Reach, comfort and joint-limit terms of final ``postures`` ``(..., N)`` (in the
     precision of the arm's kinematics, the result in the postures' dtype), plus a given
     ``effort`` cost.
 
     ``effort_gradient`` (the effort's gradient with respect to the postures, or None) is
-    added to the returned posture gradient.
+    added to the returned posture gradient. ``position``: the arm's forward kinematics
+    of the postures ``(..., p)`` when the caller has it (without the gradient).
     """
     dtype = postures.dtype
     arm = closed.arm
     flat = postures.reshape(-1, closed.n)  # the arm computes in its own precision
+    worst = None
     if gradient:
         position, jacobian = arm.forward_and_jacobian(flat)
+        worst = np.argmax(np.abs(postures), axis=-1)[..., None]  # the joint furthest from 0
+        comfort = np.abs(np.take_along_axis(postures, worst, -1)[..., 0])  # max_n |q_n|
     else:
-        position, jacobian = arm.forward(flat), None
+        if position is None:
+            position = arm.forward(flat)
+        jacobian = None
+        comfort = np.abs(postures).max(axis=-1)  # the same max_n |q_n|, without its index
     shape = postures.shape[:-1]
     residual = position.reshape(*shape, arm.dim) - goals
     squared = residual[..., 0] * residual[..., 0]
     for axis in range(1, arm.dim):  # the sum over the p coordinates, in their order
         squared += residual[..., axis] * residual[..., axis]
-    worst = np.argmax(np.abs(postures), axis=-1)[..., None]  # the joint furthest from 0
-    comfort = np.abs(np.take_along_axis(postures, worst, -1)[..., 0])  # max_n |q_n|
     cost = reach_weight * squared + closed.comfort_weight * comfort + effort
     excursion = None
     if closed.limits is not None:
@@ -136,7 +142,7 @@ def _final_posture_cost(
     cost = cost.astype(dtype, copy=False)
     if not gradient:
         return cost, None, np.sqrt(squared)
-    assert jacobian is not None
+    assert jacobian is not None and worst is not None
     along = np.einsum("si,sin->sn", residual.reshape(-1, arm.dim), jacobian)  # r^T J
     grad = 2.0 * reach_weight * along.reshape(postures.shape)
     if effort_gradient is not None:
@@ -154,6 +160,7 @@ def posture_cost(
     goals: np.ndarray,
     reach_weight: float,
     gradient: bool,
+    position: np.ndarray | None = None,
 ) -> CostAndGradient:
     """Cost (eq. 3) of minimum-effort reaches ending in ``postures`` ``(..., H, N)``.
 
@@ -161,6 +168,8 @@ def posture_cost(
     term is taken on the posture: a minimum-effort move from a start inside the limits
     stays between start and posture, so the posture alone decides it. Returns the cost
     ``(..., H)``, its gradient with respect to the postures (or None) and the distance.
+    ``position``: where the postures put the end-effector ``(..., H, p)``, when the
+    caller has it (without the gradient; else the arm's forward kinematics computes it).
     """
     dtype = postures.dtype
     move = postures - starts
@@ -168,7 +177,7 @@ def posture_cost(
     effort = (move * move) @ move_cost
     effort_gradient = 2.0 * move * move_cost if gradient else None
     cost, grad, distance = _final_posture_cost(
-        closed, postures, goals, reach_weight, gradient, effort, effort_gradient
+        closed, postures, goals, reach_weight, gradient, effort, effort_gradient, position
     )
     return cost, None if grad is None else grad.astype(dtype, copy=False), distance
 

@@ -77,6 +77,7 @@ class AmortisedRTM(ReachTaskModel):
         )
         #: The closed-form pieces of the cost the model is trained on and selects heads by.
         self.closed_form = ClosedForm(arm, self.settings)
+        self._reach = arm.reach  # scales the goal features (a chain computes it per call)
         if self.training.output == "theta" and self.closed_form.limits is not None:
             raise ConfigurationError(
                 f"{arm.spec} has position limits: the amortised model needs "
@@ -112,7 +113,7 @@ class AmortisedRTM(ReachTaskModel):
     def features(self, goals: np.ndarray, starts: np.ndarray) -> np.ndarray:
         """The network's input for goals ``(G, p)`` and starts ``(G, N)``: scaled goal,
         radius and direction (and, with varying starts, sin, cos and scaled start), float32."""
-        scaled = goals / self.arm.reach
+        scaled = goals / self._reach
         radius = np.sqrt(np.sum(scaled * scaled, axis=-1, keepdims=True))
         direction = scaled / np.maximum(radius, 1e-9)
         parts = [scaled, 2.0 * radius - 1.0, direction]
@@ -194,16 +195,20 @@ class AmortisedRTM(ReachTaskModel):
         self, heads: np.ndarray, goals: np.ndarray, starts: np.ndarray, thetas: bool = True
     ) -> dict[str, np.ndarray]:
         """Closed-form cost and distance (to ``goals``) of raw head outputs ``(G, H, ...)``
-        executed from ``starts``; the postures (posture output) and thetas (when asked)."""
+        executed from ``starts``; the postures and where they reach (posture output) and
+        the thetas (when asked)."""
         closed = self.closed_form
         weight = self.settings.reach_weight
         executable = self._executable(heads, starts)
         out: dict[str, np.ndarray] = {}
         if self.training.output == "posture":
+            # the heads' forward kinematics, kept: the aim corrections start from it
+            reached = self.arm.forward(executable.reshape(-1, self.arm.n_joints))
+            reached = reached.reshape(*executable.shape[:-1], self.arm.dim)
             cost, _, distance = posture_cost(
-                closed, executable, starts[:, None], goals[:, None], weight, False
+                closed, executable, starts[:, None], goals[:, None], weight, False, reached
             )
-            out["postures"] = executable
+            out["postures"], out["reached"] = executable, reached
             if thetas:
                 out["thetas"] = closed.thetas_from_postures(executable, starts[:, None])
         else:
@@ -224,9 +229,11 @@ class AmortisedRTM(ReachTaskModel):
             candidates = self._candidates(chunk_goals, chunk_starts, thetas=False)
             best = np.argmin(candidates["cost"], axis=1)
             key = "postures" if "postures" in candidates else "thetas"
-            chosen = candidates[key][np.arange(best.size), best]
+            rows = np.arange(best.size)
+            chosen = candidates[key][rows, best]
             if self.training.aim_corrections:
-                chosen = self._aim(chunk_goals, chunk_starts, best, chosen)
+                reached = candidates["reached"][rows, best] if "reached" in candidates else None
+                chosen = self._aim(chunk_goals, chunk_starts, best, chosen, reached)
             if key == "postures":
                 out[begin:end] = self.closed_form.thetas_from_postures(chosen, chunk_starts)
             else:
@@ -234,29 +241,36 @@ class AmortisedRTM(ReachTaskModel):
         return out
 
     def _aim(
-        self, goals: np.ndarray, starts: np.ndarray, head: np.ndarray, chosen: np.ndarray
+        self,
+        goals: np.ndarray,
+        starts: np.ndarray,
+        head: np.ndarray,
+        chosen: np.ndarray,
+        reached: np.ndarray | None = None,
     ) -> np.ndarray:
         """:attr:`AmortisedSettings.aim_corrections` aim corrections of the answers
         ``chosen`` (postures ``(G, N)`` or thetas ``(G, B, N)``) of heads ``head``
         ``(G,)``: the same head asked for the goal shifted against the miss accumulated
-        so far, its answer kept where it ends closer to the goal."""
+        so far, its answer kept where it ends closer to the goal. ``reached``: where
+        ``chosen`` ends ``(G, p)``, when known."""
         rows = np.arange(head.size)
         model_starts = self._model_starts(starts)
-        reached = self._reached(chosen, starts)
+        if reached is None:
+            reached = self._reached(chosen, starts)
         miss = reached - goals
-        distance = np.sqrt(np.sum(miss * miss, axis=-1))
+        distance = np.sqrt((miss * miss).sum(axis=-1))
         target = goals
         for _ in range(self.training.aim_corrections):
             target = target - miss
             heads, _ = self.head_outputs(target, model_starts)
             again = self._executable(heads[rows, head][:, None], starts)[:, 0]
-            again_reached = self._reached(again, starts)
-            again_miss = again_reached - goals
-            again_distance = np.sqrt(np.sum(again_miss * again_miss, axis=-1))
+            again_miss = self._reached(again, starts)
+            again_miss -= goals
+            again_distance = np.sqrt((again_miss * again_miss).sum(axis=-1))
             closer = again_distance < distance
-            chosen = np.where(_column(closer, chosen.ndim), again, chosen)
-            miss = np.where(closer[:, None], again_miss, miss)
-            distance = np.where(closer, again_distance, distance)
+            np.copyto(chosen, again, where=_column(closer, chosen.ndim))
+            np.copyto(miss, again_miss, where=closer[:, None])
+            np.copyto(distance, again_distance, where=closer)
         return chosen
 
     def _reached(self, chosen: np.ndarray, starts: np.ndarray) -> np.ndarray:

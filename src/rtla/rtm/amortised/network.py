@@ -57,23 +57,31 @@ class MLP:
         return a, cache
 
     def infer(self, x: np.ndarray, chunk: int = 4096) -> np.ndarray:
-        """Forward pass without caches, in cache-sized chunks with in-place activations."""
-        pairs = len(self.weights) // 2
+        """Forward pass without caches, in cache-sized chunks with in-place activations
+        (one chunk, the usual query, is returned as computed, without a copy)."""
+        if x.shape[0] <= chunk:
+            with np.errstate(over="ignore"):  # exp(-z) = inf -> silu = -0, exactly right
+                return self._infer_block(x)
         out = np.empty((x.shape[0], self.weights[-1].shape[0]), dtype=np.float32)
-        for begin in range(0, x.shape[0], chunk):
-            a = x[begin : begin + chunk]
-            for i in range(pairs):
-                z = a @ self.weights[2 * i]
-                z += self.weights[2 * i + 1]
-                if i < pairs - 1:
-                    denominator = np.negative(z)
-                    with np.errstate(over="ignore"):  # inf -> silu = -0, exactly right
-                        np.exp(denominator, out=denominator)
-                    denominator += 1.0
-                    np.divide(z, denominator, out=z)  # silu(z) = z / (1 + exp(-z))
-                a = z
-            out[begin : begin + chunk] = a
+        with np.errstate(over="ignore"):
+            for begin in range(0, x.shape[0], chunk):
+                out[begin : begin + chunk] = self._infer_block(x[begin : begin + chunk])
         return out
+
+    def _infer_block(self, a: np.ndarray) -> np.ndarray:
+        """The forward pass of one block of rows (the caller ignores exp overflow)."""
+        weights = self.weights
+        last = len(weights) - 2
+        for i in range(0, last + 1, 2):
+            z = a @ weights[i]
+            z += weights[i + 1]
+            if i < last:  # silu(z) = z / (1 + exp(-z)), in one extra buffer
+                denominator = np.negative(z)
+                np.exp(denominator, out=denominator)
+                denominator += 1.0
+                np.divide(z, denominator, out=z)
+            a = z
+        return a
 
     def backward(self, grad_out: np.ndarray, cache: list) -> list[np.ndarray]:
         """Gradients of every weight array (same order as :attr:`weights`) from the
