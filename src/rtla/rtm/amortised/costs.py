@@ -97,6 +97,39 @@ def _add_comfort_subgradient(
     np.put_along_axis(grad, worst, np.take_along_axis(grad, worst, -1) + weight * sign, -1)
 
 
+def _largest_magnitude(postures: np.ndarray) -> np.ndarray:
+    """``max_n |q_n|`` over the last axis, one joint column at a time (the same values
+    as ``np.abs(postures).max(-1)``: a reduction over a short last axis costs several
+    times the arithmetic)."""
+    magnitude = np.abs(postures)
+    largest = magnitude[..., 0].copy()
+    for joint in range(1, magnitude.shape[-1]):
+        np.maximum(largest, magnitude[..., joint], out=largest)
+    return largest
+
+
+def _add_limit_term(
+    cost: np.ndarray, postures: np.ndarray, low: np.ndarray, high: np.ndarray, weight: float
+) -> np.ndarray:
+    """``cost`` ``(...)`` plus ``weight`` times the squared excursion of ``postures``
+    ``(..., N)`` beyond ``[low, high]``, computed where a posture is outside the limits
+    (inside, the term is exactly 0 and the cost unchanged)."""
+    n = postures.shape[-1]
+    flat = postures.reshape(-1, n)
+    hits = np.flatnonzero((flat > high) | (flat < low))
+    if hits.size == 0:
+        return cost
+    outside_rows = np.zeros(flat.shape[0], dtype=bool)
+    outside_rows[hits // n] = True
+    rows = np.flatnonzero(outside_rows)
+    cost = np.ascontiguousarray(cost)
+    flat_cost = cost.reshape(-1)  # a view: the rows outside are updated in place
+    outside = flat[rows]
+    excursion = np.maximum(outside - high, 0.0) - np.maximum(low - outside, 0.0)
+    flat_cost[rows] = flat_cost[rows] + weight * np.sum(excursion * excursion, axis=-1)
+    return cost
+
+
 def _final_posture_cost(
     closed: ClosedForm,
     postures: np.ndarray,
@@ -127,7 +160,7 @@ def _final_posture_cost(
         if position is None:
             position = arm.forward(flat)
         jacobian = None
-        comfort = np.abs(postures).max(axis=-1)  # the same max_n |q_n|, without its index
+        comfort = _largest_magnitude(postures)  # the same max_n |q_n|, without its index
     shape = postures.shape[:-1]
     residual = position.reshape(*shape, arm.dim) - goals
     squared = residual[..., 0] * residual[..., 0]
@@ -137,8 +170,11 @@ def _final_posture_cost(
     excursion = None
     if closed.limits is not None:
         low, high = closed.limits[:, 0].astype(dtype), closed.limits[:, 1].astype(dtype)
-        excursion = np.maximum(postures - high, 0.0) - np.maximum(low - postures, 0.0)
-        cost = cost + closed.limit_weight * np.sum(excursion * excursion, axis=-1)
+        if gradient or cost.shape != shape:
+            excursion = np.maximum(postures - high, 0.0) - np.maximum(low - postures, 0.0)
+            cost = cost + closed.limit_weight * np.sum(excursion * excursion, axis=-1)
+        else:
+            cost = _add_limit_term(cost, postures, low, high, closed.limit_weight)
     cost = cost.astype(dtype, copy=False)
     if not gradient:
         return cost, None, np.sqrt(squared)

@@ -114,7 +114,7 @@ class AmortisedRTM(ReachTaskModel):
         """The network's input for goals ``(G, p)`` and starts ``(G, N)``: scaled goal,
         radius and direction (and, with varying starts, sin, cos and scaled start), float32."""
         scaled = goals / self._reach
-        radius = np.sqrt(np.sum(scaled * scaled, axis=-1, keepdims=True))
+        radius = np.sqrt((scaled * scaled).sum(axis=-1, keepdims=True))
         direction = scaled / np.maximum(radius, 1e-9)
         parts = [scaled, 2.0 * radius - 1.0, direction]
         if self.training.start_mode == "varying":
@@ -169,9 +169,9 @@ class AmortisedRTM(ReachTaskModel):
         return self._candidates(goals, np.ascontiguousarray(starts))
 
     def _model_starts(self, starts: np.ndarray) -> np.ndarray:
-        """The starts the network sees: the fixed start, or the actual ones."""
+        """The starts the network sees: the fixed start ``(1, N)``, or the actual ones."""
         if self.training.start_mode == "fixed":
-            return np.broadcast_to(self.fixed_start, starts.shape)
+            return self.fixed_start[None]
         return starts
 
     def _candidates(
