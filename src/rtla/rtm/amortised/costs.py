@@ -98,10 +98,12 @@ def _add_comfort_subgradient(
 
 
 def _largest_magnitude(postures: np.ndarray) -> np.ndarray:
-    """``max_n |q_n|`` over the last axis, one joint column at a time (the same values
-    as ``np.abs(postures).max(-1)``: a reduction over a short last axis costs several
-    times the arithmetic)."""
+    """``max_n |q_n|`` over the last axis, one joint column at a time for many postures
+    (the same values as ``np.abs(postures).max(-1)``: a reduction over a short last axis
+    costs several times the arithmetic; a few postures take the one call)."""
     magnitude = np.abs(postures)
+    if magnitude.size < 1024:
+        return magnitude.max(axis=-1)
     largest = magnitude[..., 0].copy()
     for joint in range(1, magnitude.shape[-1]):
         np.maximum(largest, magnitude[..., joint], out=largest)
