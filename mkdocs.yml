@@ -71,6 +71,7 @@ nav:
       - MuJoCo: benchmarks/mujoco.md
       - Models in MuJoCo: benchmarks/dynamic.md
       - Closed loop in MuJoCo: benchmarks/closed_loop.md
+      - Query time: benchmarks/query.md
       - Babbling in MuJoCo: benchmarks/dynamic_babble.md
       - Robot limits: benchmarks/limits.md
       - Autodiff: benchmarks/autodiff.md
