@@ -255,6 +255,7 @@ class AmortisedRTM(ReachTaskModel):
         ``chosen`` ends ``(G, p)``, when known."""
         rows = np.arange(head.size)
         model_starts = self._model_starts(starts)
+        chosen = chosen.copy()  # updated in place below; the caller's array is left alone
         if reached is None:
             reached = self._reached(chosen, starts)
         miss = reached - goals
