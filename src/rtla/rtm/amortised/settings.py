@@ -74,8 +74,8 @@ class AmortisedSettings:
         head, the forward kinematics of its posture measures the miss, and the network
         is asked again, for the same head, for the goal shifted against the miss
         accumulated so far ("aiming off", no inverse kinematics and no Jacobian); the
-        new answer is kept for a goal when its closed-form cost (the task's own
-        weights) is lower. 0 gives the network's answer as it is; model files saved
+        new answer is kept for a goal where its forward kinematics ends closer to the
+        goal than the answer so far. 0 gives the network's answer as it is; model files saved
         before this setting existed load with 0 (:data:`LEGACY_AIM_CORRECTIONS`).
     """
 
