@@ -19,7 +19,7 @@ packaged ``panda``, ``ur5`` and ``iiwa``:
     within 5 mm (the usual threshold of learned-IK work), median distance, median
     updates, the fraction of reaches that stay within the joint limits over the whole
     movement, and the time per goal when all goals are solved as one batch; once with
-    the default restarts (4 per goal on these arms, ``PIBBSettings.restarts``) and once
+    the default restarts (9 per goal on these arms, ``PIBBSettings.restarts``) and once
     from the single start (``restarts=0``). ``--reaches`` runs only this section and
     keeps the others' numbers in the results files.
 """
