@@ -14,12 +14,17 @@ It pins numpy's thread pools to ONE thread (before numpy is imported) and writes
 (b) Panda reaches from the ready pose to 1,000 held-out goals
     (:func:`rtla.sampling.sample_goals`): PI^BB with default settings (``rtla.solve``
     on one batched ReachTask), the amortised reach task model's one-shot
-    predictions (default training), and PI^BB with the self-collision term
+    predictions (default training; without the self-collision term, and with it
+    charged when the model picks a head, ``collision_weight`` = k_S), and PI^BB with
+    the self-collision term
     (:func:`rtla.collision.collision_cost_term`, added to the task cost by a
     ReachTask subclass here; the library wiring is the task's): the share of reaches
     whose path self-collides per the exact checker, at the policy's 50 Hz steps and
     at 1 kHz (q linearly interpolated), the proxy's verdict, and success within R_c;
 (c) the time of :func:`rtla.collision.path_report` on a 2 s, 1 kHz path.
+
+``--reaches model`` (or ``pibb``, ``pibb-collision``, comma-separated) measures only
+those reach rows and merges them into the published results, keeping the rest.
 """
 
 from __future__ import annotations
@@ -150,30 +155,75 @@ def judge(name: str, task: rtla.ReachTask, theta: np.ndarray, seconds: float) ->
     }
 
 
-def panda_reaches(n_goals: int, rtm_steps: int) -> list[dict]:
+#: The reach rows, in the order of the table (``--reaches`` names them by key).
+REACH_METHODS = {
+    "pibb": ("PI^BB",),
+    "model": ("reach task model, one-shot", "reach task model, one-shot + collision term"),
+    "pibb-collision": ("PI^BB + collision term",),
+}
+
+
+def _timed_row(name: str, task: rtla.ReachTask, theta: np.ndarray, started: tuple) -> dict:
+    wall, cpu = time.perf_counter() - started[0], time.process_time() - started[1]
+    row = judge(name, task, theta, wall)
+    row.update(cpu_s=cpu, load_average=os.getloadavg()[0])
+    print(json.dumps(row), flush=True)
+    return row
+
+
+def _clock() -> tuple[float, float]:
+    return time.perf_counter(), time.process_time()
+
+
+def model_reaches(arm, task: rtla.ReachTask, goals: np.ndarray, rtm_steps: int) -> list[dict]:
+    """The default amortised model's one-shot reaches, without and with the task's
+    self-collision term charged at query time (the same trained network)."""
+    from rtla.rtm.amortised import AmortisedRTM
+
+    started = _clock()
+    model = AmortisedRTM(arm, steps=rtm_steps).fit(seed=0)
+    training = time.perf_counter() - started[0], time.process_time() - started[1]
+    starts = np.broadcast_to(arm.default_start(), (len(goals), arm.n_joints))
+    rows = []
+    for name, weight in zip(REACH_METHODS["model"], (0.0, DEFAULT_WEIGHT), strict=True):
+        fields = {**model.settings.to_dict(), "collision_weight": weight}
+        model.settings = rtla.ReachSettings(**fields)
+        started = _clock()
+        theta = model.predict(goals, starts)
+        predict_s = time.perf_counter() - started[0]
+        # the time column counts the training, as for PI^BB the whole search
+        row = _timed_row(name, task, theta, (started[0] - training[0], started[1] - training[1]))
+        row.update(training_s=training[0], predict_s=predict_s, collision_weight=weight)
+        rows.append(row)
+    return rows
+
+
+def panda_reaches(n_goals: int, rtm_steps: int, methods: tuple[str, ...]) -> list[dict]:
     arm = rtla.arm_from_spec("panda")
     goals = sample_goals(arm, n_goals, np.random.default_rng(12345))  # held out
     rows = []
     task = rtla.ReachTask(arm, goals)
-    started = time.perf_counter()
-    result = rtla.solve(task, seed=0)
-    rows.append(judge("PI^BB", task, result.theta, time.perf_counter() - started))
-    print(json.dumps(rows[-1]), flush=True)
-    if rtm_steps:
-        from rtla.rtm.amortised import AmortisedRTM
-
-        started = time.perf_counter()
-        model = AmortisedRTM(arm, steps=rtm_steps).fit(seed=0)
-        theta = model.predict(goals, np.broadcast_to(arm.default_start(), (n_goals, 7)))
-        rows.append(judge("reach task model, one-shot", task, theta, time.perf_counter() - started))
-        print(json.dumps(rows[-1]), flush=True)
-    aware = CollisionAwareTask(arm, goals)
-    aware.collision_term = collision_cost_term(arm)
-    started = time.perf_counter()
-    result = rtla.solve(aware, seed=0)
-    rows.append(judge("PI^BB + collision term", task, result.theta, time.perf_counter() - started))
-    print(json.dumps(rows[-1]), flush=True)
+    if "pibb" in methods:
+        started = _clock()
+        result = rtla.solve(task, seed=0)
+        rows.append(_timed_row("PI^BB", task, result.theta, started))
+    if "model" in methods and rtm_steps:
+        rows += model_reaches(arm, task, goals, rtm_steps)
+    if "pibb-collision" in methods:
+        aware = CollisionAwareTask(arm, goals)
+        aware.collision_term = collision_cost_term(arm)
+        started = _clock()
+        result = rtla.solve(aware, seed=0)
+        rows.append(_timed_row("PI^BB + collision term", task, result.theta, started))
     return rows
+
+
+def merged_reaches(previous: list[dict], measured: list[dict]) -> list[dict]:
+    """The published reach rows with those just ``measured`` replaced, in table order."""
+    order = [name for names in REACH_METHODS.values() for name in names]
+    fresh = {row["method"] for row in measured}
+    rows = [row for row in previous if row["method"] not in fresh] + measured
+    return sorted(rows, key=lambda r: order.index(r["method"]) if r["method"] in order else 99)
 
 
 def report_time(repeats: int = 5) -> dict:
@@ -260,8 +310,29 @@ def markdown(report: dict) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smoke test: smaller sizes")
+    parser.add_argument(
+        "--reaches",
+        default=None,
+        help=f"comma-separated reach rows to run ({', '.join(REACH_METHODS)}); only those "
+        "are measured and merged into the published results (the rest kept)",
+    )
     args = parser.parse_args()
     samples, n_goals, rtm_steps = (2_000, 50, 300) if args.quick else (20_000, 1_000, 6_000)
+    if args.reaches is not None:
+        from _report import RESULTS
+
+        methods = tuple(part.strip() for part in args.reaches.split(",") if part.strip())
+        unknown = sorted(set(methods) - set(REACH_METHODS))
+        if unknown:
+            parser.error(f"unknown --reaches {unknown}; known: {', '.join(REACH_METHODS)}")
+        report = json.loads((RESULTS / "collision.json").read_text())
+        if report["reaches"][0]["n_goals"] != n_goals:
+            parser.error("the published results have another number of goals (--quick?)")
+        measured = panda_reaches(n_goals, rtm_steps, methods)
+        report["reaches"] = merged_reaches(report["reaches"], measured)
+        report["rtla"] = rtla.__version__
+        write_report("collision", report, markdown(report))
+        return
     report = {
         "machine": machine_description(),
         "numpy": np.__version__,
@@ -273,7 +344,7 @@ def main() -> None:
     for name in ("panda", "ur5", "iiwa"):
         report["proxy"][name] = proxy_against_exact(name, samples)
         print(name, json.dumps(report["proxy"][name]), flush=True)
-    report["reaches"] = panda_reaches(n_goals, rtm_steps)
+    report["reaches"] = panda_reaches(n_goals, rtm_steps, tuple(REACH_METHODS))
     report["path_report"] = report_time()
     write_report("collision", report, markdown(report))
 

@@ -16,7 +16,7 @@ planar human arm and the Panda:
     distance, time per goal;
 (d) computed torque (``--computed-torque`` runs only this section and keeps the others'
     numbers in the results files): reaches learnt kinematically (PI^BB from scratch,
-    the default amortised reach task model one-shot, and the same refined by 10
+    the default amortised reach task model one-shot, and each of the two refined by 10
     posture-space PI^BB updates on the kinematic model) on 500 held-out goals uniform
     over the reachable set (human arm at T = 0.5 s, Panda at T = 1 s), executed in
     MuJoCo with the servos and with computed torque: success within R_c, median and
@@ -200,8 +200,12 @@ def torque_transfer(name: str, n_goals: int, seed: int = 0, steps: int | None = 
     goals, starts = heldout_goals(model, n_goals, seed)
     task = rtla.ReachTask(arm, goals, starts, settings=settings)
     predicted = model.predict(goals, starts)
+    pibb = rtla.solve(task, seed=seed).theta
     learnt = {
-        "pibb": rtla.solve(task, seed=seed).theta,
+        "pibb": pibb,
+        # PI^BB's own kinematic precision is ~5 mm on the Panda: the same 10 updates
+        # as below from its answer show the controller's part apart from the plan's
+        "pibb_refined": refine(pibb, task, REFINE_UPDATES, seed=seed + 1).theta,
         "amortised": predicted,
         # the kinematic model's own precision: 10 posture-space PI^BB updates
         # (``rtla evaluate --refine 10``), still learnt on the kinematic model only

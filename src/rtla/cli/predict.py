@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable, Iterable
+from dataclasses import replace
 from pathlib import Path
 from typing import IO, Annotated, Any
 
@@ -38,7 +39,9 @@ from rtla.cli.goals_file import GoalsFile, chunk_seed
 from rtla.cli.model_options import RefineSpace, RefineUpdates, check_refine, load_model_dir
 from rtla.cli.outputs import JsonListStream
 from rtla.cli.replan import ReplanEveryOption, check_replan, check_replan_for
+from rtla.cli.settings_options import settings_option
 from rtla.errors import ConfigurationError
+from rtla.reach_settings import ReachSettings
 from rtla.report import execution_report
 
 #: ``--out`` animates the first this many goals (reach.gif, reach_0002.gif, ...).
@@ -81,6 +84,17 @@ def predict(
     no_plots: Annotated[
         bool, typer.Option("--no-plots", help="Skip the animations (reach.gif) of --out.")
     ] = False,
+    collision_weight: Annotated[
+        float | None,
+        settings_option(
+            ReachSettings,
+            "collision_weight",
+            "--collision-weight",
+            help="Default: the model's (0 unless it was made with one). The amortised "
+            "model also charges it on every head's path when it picks one.",
+            show_default=False,
+        ),
+    ] = None,
     as_json: JsonFlag = False,
 ) -> None:
     """Predict the reach of each goal with a trained model (optionally refined)."""
@@ -96,6 +110,8 @@ def predict(
     check_replan(replan_every, simulator, controller)
     check_output_directory(out)
     model = load_model_dir(model_dir, arm)
+    if collision_weight is not None:  # a query setting: the model serves any k_S
+        model.settings = replace(model.settings, collision_weight=collision_weight)
     check_replan_for(replan_every, model.settings.basis())
     execution_arm = arm_with_limits(model.arm, limits)
     check_refine(refine_updates, refine_space, simulator)

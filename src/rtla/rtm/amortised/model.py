@@ -18,6 +18,7 @@ from rtla.arms.base import Arm
 from rtla.errors import ConfigurationError
 from rtla.rtm.amortised.costs import ClosedForm, posture_cost, theta_cost
 from rtla.rtm.amortised.network import MLP
+from rtla.rtm.amortised.selection import kept_clear, selection_cost
 from rtla.rtm.amortised.settings import LEGACY_AIM_CORRECTIONS, AmortisedSettings
 from rtla.rtm.amortised.training import TrainProgress, train
 from rtla.rtm.base import ReachTaskModel, register_model
@@ -216,17 +217,20 @@ class AmortisedRTM(ReachTaskModel):
 
     def _predict(self, goals: np.ndarray, starts: np.ndarray) -> np.ndarray:
         """The cheapest head's theta for every goal, ``(G, B, N)`` (in cache-sized chunks),
-        after :attr:`AmortisedSettings.aim_corrections` aim corrections."""
+        after :attr:`AmortisedSettings.aim_corrections` aim corrections; with the task's
+        self-collision term (k_S > 0) charged on each head's path
+        (:mod:`rtla.rtm.amortised.selection`)."""
         out = np.empty((goals.shape[0], *self.theta_shape))
         for begin in range(0, goals.shape[0], PREDICT_CHUNK):
             end = begin + PREDICT_CHUNK
             chunk_goals, chunk_starts = goals[begin:end], starts[begin:end]
             candidates = self._candidates(chunk_goals, chunk_starts, thetas=False)
-            best = np.argmin(candidates["cost"], axis=1)
+            best = np.argmin(selection_cost(self, candidates, chunk_starts), axis=1)
             key = "postures" if "postures" in candidates else "thetas"
             chosen = candidates[key][np.arange(best.size), best]
             if self.training.aim_corrections:
-                chosen = self._aim(chunk_goals, chunk_starts, best, chosen)
+                aimed = self._aim(chunk_goals, chunk_starts, best, chosen)
+                chosen = kept_clear(self, chunk_goals, chunk_starts, chosen, aimed)
             if key == "postures":
                 out[begin:end] = self.closed_form.thetas_from_postures(chosen, chunk_starts)
             else:
