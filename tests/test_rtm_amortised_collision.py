@@ -115,9 +115,9 @@ def test_an_aim_correction_into_collision_is_not_kept(panda_model) -> None:
         for name, postures in (("chosen", chosen), ("aimed", aimed))
     }
     np.testing.assert_array_equal(cost["aimed"] <= cost["chosen"], [False, True])
-    assert task.distance(
-        (aimed - starts)[:, None, :] * profile[:, None]
-    )[0] < 1e-9  # the rejected aim was on its goal
+    assert (
+        task.distance((aimed - starts)[:, None, :] * profile[:, None])[0] < 1e-9
+    )  # the rejected aim was on its goal
     # without the term the aim's answer is kept as it is
     plain = kept_clear(_with(panda_model, 0.0, aim=2), goals, starts, chosen, aimed)
     assert plain is aimed
