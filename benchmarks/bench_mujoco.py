@@ -266,9 +266,9 @@ def torque_markdown(section: dict) -> list[str]:
                 r = row[controller]
                 lines.append(
                     f"| {name}, {arm_row['duration_s']:g} s | {method}, {arm_row['n_goals']} | "
-                    f"{100 * k['success_rate']:.1f} % / {1000 * k['median_distance_m']:.2f} mm | "
+                    f"{100 * k['success_rate']:.1f} % / {1000 * k['median_distance_m']:.3f} mm | "
                     f"{controller} | {100 * r['success_rate']:.1f} % | "
-                    f"{1000 * r['median_distance_m']:.2f} / {1000 * r['p95_distance_m']:.2f} mm | "
+                    f"{1000 * r['median_distance_m']:.3f} / {1000 * r['p95_distance_m']:.2f} mm | "
                     f"{1000 * r['median_tracking_m']:.3f} / {1000 * r['p95_tracking_m']:.3f} mm | "
                     f"{100 * r['effort_clipped_share']:.1f} % |"
                 )
