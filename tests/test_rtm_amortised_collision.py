@@ -129,3 +129,38 @@ def test_aimed_prediction_with_the_term_is_no_costlier_than_without_aim(panda_mo
     raw = _with(panda_model, K_S, aim=0).predict(goals)
     aimed = _with(panda_model, K_S, aim=2).predict(goals)
     assert np.all(task.cost(aimed) <= task.cost(raw) * (1 + 1e-9))
+
+
+def test_rtla_predict_collision_weight_charges_the_term(panda_model, tmp_path) -> None:
+    import contextlib
+    import io
+    import json
+
+    from rtla.cli import main
+    from rtla.rtm import save_model
+
+    goals = _goals(panda_model)
+    charged = _with(panda_model, K_S, aim=2).predict(goals)
+    plain = panda_model.predict(goals)
+    changed = np.flatnonzero(np.any(charged != plain, axis=(1, 2)))
+    assert changed.size
+    rows = np.concatenate([changed[:2], [i for i in range(len(goals)) if i not in changed][:2]])
+    goals_file = tmp_path / "goals.csv"
+    np.savetxt(goals_file, goals[rows], delimiter=",", header="x,y,z", comments="")
+    save_model(panda_model, tmp_path / "model")
+
+    def predicted(*extra: str) -> np.ndarray:
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+            code = main(
+                ["predict", str(tmp_path / "model"), "--goals", str(goals_file), *extra, "--json"]
+            )
+        assert code == 0
+        return np.array([p["theta"] for p in json.loads(out.getvalue())["predictions"]])
+
+    # the same goals in the same batch as the library (float32 inference rounds by batch)
+    expected = _with(panda_model, K_S, aim=2).predict(goals[rows])
+    np.testing.assert_allclose(predicted("--collision-weight", "1e4"), expected, atol=1e-9)
+    expected = panda_model.predict(goals[rows])  # the model's own k_S: 0
+    np.testing.assert_allclose(predicted(), expected, atol=1e-9)
+    assert np.any(np.abs(predicted("--collision-weight", "1e4") - expected) > 1e-3)
