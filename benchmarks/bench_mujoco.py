@@ -364,14 +364,21 @@ def main() -> None:
         action="store_true",
         help="run only section (d) and merge it into the existing results",
     )
+    parser.add_argument(
+        "--arms",
+        default=",".join(ARMS),
+        help="with --computed-torque: the arms to re-run (their rows replaced, the others kept)",
+    )
     args = parser.parse_args()
     n_goals = 4 if args.quick else 20
     if args.computed_torque:
         from _report import RESULTS
 
         report = json.loads((RESULTS / "mujoco.json").read_text())
-        report["computed_torque"] = {}
-        for name in ARMS:
+        report.setdefault("computed_torque", {})
+        for name in args.arms.split(","):
+            if name not in ARMS:
+                parser.error(f"--arms: unknown arm {name!r} (known: {', '.join(ARMS)})")
             row = torque_transfer(name, 20 if args.quick else 500)
             report["computed_torque"][name] = row
             print(name, json.dumps(row), flush=True)
