@@ -66,11 +66,53 @@ def signal_of(interrupt: BaseException) -> int:
 _armed = [False]
 
 
+#: Where an exception raised by a signal handler is lost: Python prints it as
+#: "Exception ignored in ..." with a traceback and goes on (importlib's weakref
+#: callback that drops a module lock, which a signal during a lazy import can hit;
+#: finalisers).
+_SWALLOWING_FILE = "<frozen importlib._bootstrap>"
+#: The re-delivery delay of a signal deferred out of such a frame (s).
+_DEFER_S = 0.002
+
+
+def _swallowing(frame: FrameType | None) -> bool:
+    """Whether ``frame`` or one of its callers is a frame whose exceptions are lost."""
+    while frame is not None:
+        code = frame.f_code
+        if code.co_name == "__del__" or (
+            code.co_name == "cb" and code.co_filename == _SWALLOWING_FILE
+        ):
+            return True
+        frame = frame.f_back
+    return False
+
+
 def _raise(signum: int, frame: FrameType | None) -> None:
     if _received or not _armed[0]:  # winding down already, or nothing left to stop
         return
     _received.append(signum)
+    if _swallowing(frame):  # raised here it would be printed and lost: a moment later
+        _defer()
+        return
     raise Interrupted(signum)
+
+
+def _defer() -> None:
+    """Raise the received signal's :class:`Interrupted` a moment later (SIGALRM)."""
+    if not hasattr(signal, "setitimer"):  # no interval timer: check() raises it later
+        return
+    signal.signal(signal.SIGALRM, _deferred)
+    signal.setitimer(signal.ITIMER_REAL, _DEFER_S)
+
+
+def _deferred(signum: int, frame: FrameType | None) -> None:
+    signal.signal(signal.SIGALRM, signal.SIG_DFL)
+    if not (_received and _armed[0]):
+        return
+    if _swallowing(frame):
+        _defer()
+        return
+    raise Interrupted(_received[0])
 
 
 @contextlib.contextmanager

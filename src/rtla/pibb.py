@@ -324,8 +324,7 @@ class PIBB:
         sources = np.asarray(sources)
         if sources.shape != (self.n_tasks,):
             raise ConfigurationError(
-                f"sources must name one task per task, shape ({self.n_tasks},), "
-                f"got {sources.shape}"
+                f"sources must name one task per task, shape ({self.n_tasks},), got {sources.shape}"
             )
         self._mean = self._mean[sources]
         self._covariance = self._covariance[sources]
