@@ -10,10 +10,12 @@ import pytest
 
 import rtla
 from rtla.errors import ConfigurationError
-from rtla.rollout.closed_loop import closed_loop_reaches, simulate_plan
+from rtla.rollout.closed_loop import Samples, closed_loop_reaches, simulate_plan, simulate_steps
 from rtla.rollout.identification import ArmParameters, ModelPool, identify
-from rtla.rollout.mujoco import MujocoRollout
-from rtla.rollout.predictive import PredictiveSettings, physics_states
+from rtla.rollout.linear_identification import LinearIdentification
+from rtla.rollout.mujoco import MujocoRollout, planar_arm_mjcf
+from rtla.rollout.perturbation import PerturbationRanges, perturbed_models
+from rtla.rollout.predictive import PredictiveReplanner, PredictiveSettings, physics_states
 from rtla.rollout.segments import integrate_segment
 from rtla.rtm import load_model
 
@@ -114,9 +116,73 @@ def test_the_closed_loop_beats_the_open_loop_on_perturbed_arms(model):
     thetas = model.predict(GOALS, starts)
     open_loop = rollout.final_configuration(thetas, starts)
     open_miss = np.linalg.norm(ARM3.forward(open_loop) - ARM3.forward(targets), axis=-1)
-    for settings, factor in ((PredictiveSettings(), 0.2), (PredictiveSettings(identify=()), 0.3)):
+    variants = (
+        (PredictiveSettings(), 0.2),
+        (PredictiveSettings(identification="gauss_newton"), 0.2),
+        (PredictiveSettings(identify=()), 0.3),
+    )
+    for settings, factor in variants:
         run = closed_loop_reaches(model, rollout, GOALS, starts, 0.1, predictive=settings)
         closed = run.final_configuration
         closed_miss = np.linalg.norm(ARM3.forward(closed) - ARM3.forward(targets), axis=-1)
         assert np.median(closed_miss) < factor * np.median(open_miss), settings
         assert closed_miss.max() < open_miss.max()
+
+
+def test_the_linear_identification_recovers_the_gains_and_damping_a_perturbation_drew():
+    # an arm with joint damping; the perturbation's own draws of gains and damping are
+    # the truth (masses left nominal: their error is not one factor per joint)
+    basis = rtla.ReachSettings().basis()
+    xml = planar_arm_mjcf(ARM3.link_lengths, timestep=basis.step)
+    xml = xml.replace('axis="0 0 1"/>', 'axis="0 0 1" damping="0.05"/>')
+    rollout = MujocoRollout(basis, xml, gain_configuration=ARM3.default_start())
+    nominal = rollout.model
+    arms = perturbed_models(nominal, 4, 11, np.arange(6), PerturbationRanges(mass=(1.0, 1.0)))
+    gains = np.stack([m.actuator_gainprm[:6, 0] for m in arms]) / nominal.actuator_gainprm[:6, 0]
+    damping = np.stack([m.dof_damping[:3] for m in arms]) / nominal.dof_damping[:3]
+    assert np.abs(np.log(gains)).max() > 0.05 and np.abs(np.log(damping)).max() > 0.2
+    starts = _starts(4)
+    rng = np.random.default_rng(2)
+    accelerations = rng.normal(scale=20.0, size=(4, basis.n_steps, 3))
+    plan_q, plan_qd = integrate_segment(starts, np.zeros_like(starts), accelerations, basis.step)
+    states = physics_states(rollout, starts, np.zeros_like(starts))
+    q, qd, _, (targets_q, targets_qd) = simulate_steps(
+        rollout, states, plan_q, plan_qd, models=arms
+    )
+    q = np.concatenate([starts[:, None], q], axis=1)
+    qd = np.concatenate([np.zeros_like(starts)[:, None], qd], axis=1)
+    h = basis.step / rollout.substeps
+    for stride in (1, 7):  # the vectorised inverse dynamics, and mj_inverse sample by sample
+        identification = LinearIdentification(
+            nominal, 3, 4, ("gains", "damping"), ridge=1e-10, stride=stride
+        )
+        half = q.shape[1] // 2  # two segments, accumulated
+        for part in (slice(0, half + 1), slice(half, None)):
+            steps = slice(part.start, None if part.stop is None else part.stop - 1)
+            identification.add(
+                Samples(h, q[:, part], qd[:, part], targets_q[:, steps], targets_qd[:, steps])
+            )
+        estimate = identification.log_factors()
+        np.testing.assert_allclose(estimate[:, :6], np.log(gains), atol=1e-6)
+        np.testing.assert_allclose(estimate[:, 6:], np.log(damping), atol=1e-6)
+    # in the order of ArmParameters: the pooled models are the perturbed arms again
+    parameters = ArmParameters(nominal, 3, ("gains", "damping"))
+    for mine, theirs in zip(ModelPool(parameters).models(estimate), arms, strict=True):
+        np.testing.assert_allclose(mine.actuator_gainprm, theirs.actuator_gainprm, rtol=1e-6)
+        np.testing.assert_allclose(mine.dof_damping, theirs.dof_damping, rtol=1e-6)
+    with pytest.raises(ConfigurationError, match="gauss_newton"):
+        LinearIdentification(nominal, 3, 4, ("masses",))
+
+
+def test_a_coarse_prediction_ends_at_the_executing_arms_time_step():
+    settings = PredictiveSettings(prediction_steps=40)
+    basis = rtla.ReachSettings().basis()
+    rollout = MujocoRollout.for_arm(ARM3, basis)
+    starts = _starts(1)
+    zero = np.zeros((1, basis.n_steps, 3))
+    replanner = PredictiveReplanner(rollout, starts, starts, zero, settings)
+    assert [replanner.prediction_substeps(k) for k in (20, 8, 4, 3)] == [2, 5, 10, 10]
+    with pytest.raises(ConfigurationError, match="prediction_steps"):
+        PredictiveSettings(prediction_steps=0)
+    with pytest.raises(ConfigurationError, match="identification must be"):
+        PredictiveSettings(identification="newton")

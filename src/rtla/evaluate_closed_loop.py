@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from rtla.rollout.closed_loop import ClosedLoopRun, Reference, closed_loop_reaches
+from rtla.rollout.closed_loop import ClosedLoopRun, Reference, Samples, closed_loop_reaches
 from rtla.rtm.base import ReachTaskModel
 
 
@@ -44,8 +44,13 @@ def closed_loop_metrics(
         "replans": replans,
         "time_per_goal_s": elapsed / g,
         "replan_time_per_goal_s": float(sum(run.replan_seconds)) / (g * replans),
-        "single_replan_time_s": single_replan_time(model, run, goals, starts, rollout),
     }
+    split: dict[str, float] = {}
+    metrics["single_replan_time_s"] = single_replan_time(
+        model, run, goals, starts, rollout, split=split
+    )
+    if split:
+        metrics["single_replan_split_s"] = split
     return metrics, distance, run
 
 
@@ -56,10 +61,13 @@ def single_replan_time(
     starts: np.ndarray,
     rollout: Any = None,
     count: int = 50,
+    split: dict[str, float] | None = None,
 ) -> float:
     """Median time (s) of one goal's re-plan at the run's first re-plan instant (as the
     closed loop asks it: continuing the reference for a ``"reference"`` model, through
-    the nominal simulator of ``rollout`` for a ``"predictive"`` one)."""
+    the nominal simulator of ``rollout`` for a ``"predictive"`` one, which is first
+    handed the states the run measured before that instant; ``split`` then receives the
+    medians of its identification, prediction and planning)."""
     k = run.replan_steps[0]
     remaining = float(run.t[-1] - run.t[k])
     targets = model.kinematic_target(goals[:count], starts[:count])
@@ -70,15 +78,21 @@ def single_replan_time(
         from rtla.rollout.predictive import PredictiveReplanner
 
         basis = rollout.basis
+        parts: list[dict[str, float]] = []
         for i in range(min(count, len(goals))):
-            plan = basis.accelerations(model.predict(goals[i : i + 1], starts[i : i + 1]))[:, 1:]
-            replanner = PredictiveReplanner(
-                rollout.nominal(), targets[i : i + 1], starts[i : i + 1], plan
-            )
-            one = Reference(now.q[i : i + 1], now.qd[i : i + 1], now.accelerations[i : i + 1])
+            one = slice(i, i + 1)
+            plan = basis.accelerations(model.predict(goals[one], starts[one]))[:, 1:]
+            replanner = PredictiveReplanner(rollout.nominal(), targets[one], starts[one], plan)
+            first = run.samples[0] if run.samples else None
+            if first is not None:  # what the arm measured before the first re-plan
+                replanner.observe(_one_goal(first, one))
+            reference = Reference(now.q[one], now.qd[one], now.accelerations[one])
             started = time.perf_counter()
-            replanner(run.q[i : i + 1, k], run.qd[i : i + 1, k], remaining, one)
+            replanner(run.q[one, k], run.qd[one, k], remaining, reference)
             times.append(time.perf_counter() - started)
+            parts.append(replanner.times.history[-1])
+        if split is not None:
+            split.update({name: float(np.median([p[name] for p in parts])) for name in parts[0]})
         return float(np.median(times))
     for i in range(min(count, len(goals))):
         reference = Reference(now.q[i], now.qd[i], now.accelerations[i]) if continued else None
@@ -88,6 +102,16 @@ def single_replan_time(
         )
         times.append(time.perf_counter() - started)
     return float(np.median(times))
+
+
+def _one_goal(samples: Samples, one: slice) -> Samples:
+    return Samples(
+        samples.step,
+        samples.q[one],
+        samples.qd[one],
+        samples.targets_q[one],
+        samples.targets_qd[one],
+    )
 
 
 __all__ = ["closed_loop_metrics", "single_replan_time"]

@@ -42,7 +42,33 @@ class Reference:
     accelerations: np.ndarray
 
 
+@dataclass(frozen=True)
+class Samples:
+    """What the arm measured and was commanded at its control rate (every physics step)
+    during one executed segment, as a real robot's joint states arrive.
+
+    Attributes
+    ----------
+    step : float
+        The control (physics) step ``h`` (s).
+    q, qd : numpy.ndarray
+        Measured angles and velocities ``(G, I + 1, N)`` from the segment's start to its
+        end, ``I`` control steps apart (``qd`` differenced gives the accelerations).
+    targets_q, targets_qd : numpy.ndarray
+        ``(G, I, N)`` the servos' angle and velocity targets of each control step (from
+        ``q[:, i]`` to ``q[:, i + 1]``).
+    """
+
+    step: float
+    q: np.ndarray
+    qd: np.ndarray
+    targets_q: np.ndarray
+    targets_qd: np.ndarray
+
+
 #: ``(q_S, q'_S, remaining time, current reference) -> new reference`` (None: keep it).
+#: A planner that also has a method ``observe(samples: Samples)`` is handed the states
+#: measured at the control rate after every executed segment (before the next re-plan).
 Planner = Callable[[np.ndarray, np.ndarray, float, Reference], Reference | None]
 #: How a re-plan's reference starts: at the reference's own state (the servos' tracking
 #: error is kept) or at the measured state (it restarts from zero); "predictive": the
@@ -101,6 +127,8 @@ class ClosedLoopRun:
     states: dict[int, np.ndarray] = field(default_factory=dict)
     #: The servo reference being executed at each re-plan step, before the re-plan.
     references: dict[int, Reference] = field(default_factory=dict)
+    #: The states measured at the control rate in each segment (:class:`Samples`).
+    samples: list[Samples] = field(default_factory=list)
 
     @property
     def final_configuration(self) -> np.ndarray:
@@ -145,6 +173,43 @@ def _initial_states(mujoco: Any, model: Any, starts: np.ndarray) -> np.ndarray:
     return initial
 
 
+def simulate_steps(
+    rollout: Any,
+    states: np.ndarray,
+    plan_q: np.ndarray,
+    plan_qd: np.ndarray,
+    models: list[Any] | None = None,
+    substeps: int | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """Simulate reaches from MuJoCo full physics states ``(G, nstate)`` with the servo
+    reference ``plan_q``, ``plan_qd`` ``(G, K + 1, N)`` on the grid (first row: now):
+    the simulated angles and velocities after each of the ``K substeps`` physics steps,
+    ``(G, K substeps, N)``, the full states at the end and the servo targets of every
+    step. Reach ``i`` runs on the roll-out's arm ``i`` (or on ``models[i]``, copies of
+    the roll-out's model with other parameters, whose time step must then be
+    ``dt / substeps``; default: the roll-out's substeps)."""
+    from rtla.rollout.mujoco import _mujoco
+
+    mujoco, model = _mujoco(), rollout.model
+    sub = rollout.substeps if substeps is None else substeps
+    n = plan_q.shape[-1]
+    if models is None:
+        models = model if rollout.perturbation is None else rollout.perturbed_models(len(states))
+    targets = (servo_targets(plan_q, sub), servo_targets(plan_qd, sub))
+    control = np.ascontiguousarray(np.concatenate(targets, axis=-1))
+    initial = np.ascontiguousarray(states)
+    threads = rollout._thread_data
+    # a small batch runs in the calling thread: no thread pool to start for it
+    data = threads if len(initial) >= 2 * len(threads) else threads[0]
+    simulated, _ = mujoco.rollout.rollout(models, data, initial, control)
+    return (
+        simulated[..., 1 : 1 + n],
+        simulated[..., 1 + model.nq : 1 + model.nq + n],
+        np.ascontiguousarray(simulated[:, -1]),
+        targets,
+    )
+
+
 def simulate_plan(
     rollout: Any,
     states: np.ndarray,
@@ -152,27 +217,11 @@ def simulate_plan(
     plan_qd: np.ndarray,
     models: list[Any] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Simulate reaches from MuJoCo full physics states ``(G, nstate)`` with the servo
-    reference ``plan_q``, ``plan_qd`` ``(G, K + 1, N)`` on the grid (first row: now):
-    the simulated angles and velocities at the K grid points after now, ``(G, K, N)``,
-    and the full states at the end. Reach ``i`` runs on the roll-out's arm ``i`` (or on
-    ``models[i]``, copies of the roll-out's model with other parameters)."""
-    from rtla.rollout.mujoco import _mujoco
-
-    mujoco, model, sub = _mujoco(), rollout.model, rollout.substeps
-    n = plan_q.shape[-1]
-    if models is None:
-        models = model if rollout.perturbation is None else rollout.perturbed_models(len(states))
-    targets = (servo_targets(plan_q, sub), servo_targets(plan_qd, sub))
-    control = np.ascontiguousarray(np.concatenate(targets, axis=-1))
-    initial = np.ascontiguousarray(states)
-    simulated, _ = mujoco.rollout.rollout(models, rollout._thread_data, initial, control)
-    grid = simulated[:, sub - 1 :: sub]
-    return (
-        grid[..., 1 : 1 + n],
-        grid[..., 1 + model.nq : 1 + model.nq + n],
-        np.ascontiguousarray(simulated[:, -1]),
-    )
+    """:func:`simulate_steps` on the grid: the simulated angles and velocities at the K
+    grid points after now, ``(G, K, N)``, and the full states at the end."""
+    q, qd, final, _ = simulate_steps(rollout, states, plan_q, plan_qd, models)
+    grid = slice(rollout.substeps - 1, None, rollout.substeps)
+    return q[:, grid], qd[:, grid], final
 
 
 def execute_closed_loop(
@@ -196,7 +245,9 @@ def execute_closed_loop(
     planner
         Called at every re-plan instant with the measured ``(G, N)`` angles and
         velocities, the remaining time and the current reference accelerations;
-        returns the accelerations ``(G, K, N)`` of the ``K`` steps left.
+        returns the accelerations ``(G, K, N)`` of the ``K`` steps left. If it has a
+        method ``observe``, that gets the :class:`Samples` of every segment executed
+        (the states at the control rate), before the re-plan that follows it.
     every
         Re-plan interval (s), a positive multiple of ``dt``, below ``T``.
     """
@@ -224,6 +275,8 @@ def execute_closed_loop(
     plan_q, plan_qd = integrate_segment(starts, np.zeros_like(starts), accelerations, dt)
     plan_a = accelerations
     run = ClosedLoopRun(basis.times, q, qd, reference, steps)
+    observe = getattr(planner, "observe", None)
+    h = dt / rollout.substeps
     bounds = [0, *steps, total]
     for begin, end in itertools.pairwise(bounds):
         if begin > 0:  # re-plan from the measured state
@@ -238,10 +291,20 @@ def execute_closed_loop(
                 plan_q, plan_qd = integrate_segment(new.q, new.qd, plan_a, dt)
         length = end - begin
         reference[:, begin : end + 1] = plan_q[:, : length + 1]
-        q_grid, qd_grid, state = simulate_plan(
+        q_steps, qd_steps, state, targets = simulate_steps(
             rollout, state, plan_q[:, : length + 1], plan_qd[:, : length + 1]
         )
-        q[:, begin + 1 : end + 1], qd[:, begin + 1 : end + 1] = q_grid, qd_grid
+        grid = slice(rollout.substeps - 1, None, rollout.substeps)
+        q[:, begin + 1 : end + 1], qd[:, begin + 1 : end + 1] = q_steps[:, grid], qd_steps[:, grid]
+        measured = Samples(
+            h,
+            np.concatenate([q[:, begin, None], q_steps], axis=1),
+            np.concatenate([qd[:, begin, None], qd_steps], axis=1),
+            *targets,
+        )
+        run.samples.append(measured)
+        if observe is not None and end < total:
+            observe(measured)
         plan_q, plan_qd, plan_a = plan_q[:, length:], plan_qd[:, length:], plan_a[:, length:]
     return run
 
@@ -297,8 +360,10 @@ __all__ = [
     "Planner",
     "Reference",
     "ReplanningModel",
+    "Samples",
     "closed_loop_reaches",
     "execute_closed_loop",
     "replan_steps",
     "simulate_plan",
+    "simulate_steps",
 ]

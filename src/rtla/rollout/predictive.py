@@ -12,14 +12,21 @@ MuJoCo model (every goal of the batch in one :func:`mujoco.rollout.rollout` call
 :attr:`PredictiveSettings.iterations` simulations.
 
 Which model? The arm that executes is never exactly the nominal one. Each re-plan first
-*identifies* it (:mod:`rtla.rollout.identification`): the factors on the nominal
-model's :attr:`PredictiveSettings.identify` parameters (servo gains by default) that
-make the simulated motion under the reference actually executed match the states
-measured at the re-plan instants of the last :attr:`PredictiveSettings.window_s`
-seconds, fitted for every reach of the batch at once and carried from one re-plan to
-the next. The prediction then runs on the identified arm. With ``identify=()`` it runs
-on the nominal model, and successive re-plans can only extrapolate how the nominal
-prediction drifts (:attr:`PredictiveSettings.drift`).
+*identifies* it: the factors on the nominal model's :attr:`PredictiveSettings.identify`
+parameters (servo gains by default) that explain the motion measured so far, for every
+reach of the batch at once. By default (``identification="linear"``,
+:mod:`rtla.rollout.linear_identification`) from the states measured at the control rate
+(:meth:`PredictiveReplanner.observe`, :class:`~rtla.rollout.closed_loop.Samples`): the
+servo torque is linear in the gain factors and the nominal inverse dynamics says what
+torque each sample needed, so a least squares per joint fits them, accumulated over
+every sample of the reach. ``identification="gauss_newton"``
+(:mod:`rtla.rollout.identification`) fits them to the states at the re-plan instants of
+the last :attr:`PredictiveSettings.window_s` seconds by simulating that window ``P + 1``
+times per step (and can identify link masses). The prediction then runs on the
+identified arm, with at most :attr:`PredictiveSettings.prediction_steps` physics steps
+(the time step coarser while much of the reach is left, the executing arm's at the end).
+With ``identify=()`` it runs on the nominal model, and successive re-plans can only
+extrapolate how the nominal prediction drifts (:attr:`PredictiveSettings.drift`).
 
 On the nominal arm the prediction is the execution, so the closed loop is the open
 loop's quality or better and never compounds over successive re-plans: each one starts
@@ -28,15 +35,20 @@ from what the previous ones did.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from rtla.errors import ConfigurationError
-from rtla.rollout.closed_loop import Reference, _initial_states, simulate_plan
+from rtla.rollout.closed_loop import Reference, Samples, _initial_states, simulate_steps
 from rtla.rollout.identification import ArmParameters, ModelPool, identify
+from rtla.rollout.linear_identification import LinearIdentification
 from rtla.rollout.segments import integrate_segment, segment_accelerations
+
+#: How :class:`PredictiveReplanner` identifies the executing arm.
+IDENTIFICATIONS = ("linear", "gauss_newton")
 
 
 @dataclass(frozen=True)
@@ -50,10 +62,22 @@ class PredictiveSettings:
         predicted miss; 1 was within 0.1 mm of 3 on the human arm).
     identify
         Parameter groups of the executing arm estimated online
-        (:data:`rtla.rollout.identification.PARAMETER_GROUPS`); ``()``: predict on
-        the nominal model.
+        (:data:`rtla.rollout.identification.PARAMETER_GROUPS`; the linear
+        identification: gains and damping); ``()``: predict on the nominal model.
+    identification
+        One of :data:`IDENTIFICATIONS`: ``"linear"`` (least squares on the states
+        measured at the control rate) or ``"gauss_newton"`` (simulated windows fitted
+        to the states at the re-plan instants).
+    sample_stride
+        The linear identification uses every ``sample_stride``-th control step of the
+        measured states (each one's equations are exact; fewer cost less).
+    prediction_steps
+        Most physics steps of one prediction: with ``K`` grid steps left it runs
+        ``min(substeps, max(1, prediction_steps // K))`` per grid step (``None``: the
+        executing arm's substeps always).
     window_s
-        Seconds of measured motion (back from each re-plan) the identification fits.
+        Seconds of measured motion (back from each re-plan) the Gauss-Newton
+        identification fits (the linear one fits all of it).
     identification_steps
         Gauss-Newton steps per re-plan.
     ridge
@@ -67,16 +91,31 @@ class PredictiveSettings:
 
     iterations: int = 2
     identify: tuple[str, ...] = ("gains",)
+    identification: str = "linear"
+    sample_stride: int = 1
+    prediction_steps: int | None = None
     window_s: float = 0.4
     identification_steps: int = 2
     ridge: float = 1e-3
     drift: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("iterations", "identification_steps"):
+        for name in ("iterations", "identification_steps", "sample_stride"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigurationError(f"{name} must be an integer >= 1, got {value!r}")
+        if self.identification not in IDENTIFICATIONS:
+            raise ConfigurationError(
+                f"identification must be {' or '.join(IDENTIFICATIONS)}, "
+                f"got {self.identification!r}"
+            )
+        steps = self.prediction_steps
+        if steps is not None and (
+            isinstance(steps, bool) or not isinstance(steps, int) or steps < 1
+        ):
+            raise ConfigurationError(
+                f"prediction_steps must be None or an integer >= 1, got {steps!r}"
+            )
         if not 0.0 <= float(self.drift) <= 1.0:
             raise ConfigurationError(f"drift must be in [0, 1], got {self.drift!r}")
         if not float(self.window_s) > 0 or not float(self.ridge) > 0:
@@ -85,15 +124,32 @@ class PredictiveSettings:
             )
 
 
-def physics_states(rollout: Any, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+def physics_states(
+    rollout: Any, q: np.ndarray, qd: np.ndarray, template: np.ndarray | None = None
+) -> np.ndarray:
     """MuJoCo full physics states ``(G, nstate)`` of ``rollout``'s model with the arm at
-    angles ``q`` and velocities ``qd`` ``(G, N)`` (everything else at its default)."""
-    from rtla.rollout.mujoco import _mujoco
-
+    angles ``q`` and velocities ``qd`` ``(G, N)`` (everything else at its default, or
+    as in ``template``, one such state ``(nstate,)``: no ``MjData`` made)."""
     model = rollout.model
-    states = _initial_states(_mujoco(), model, q)
+    if template is None:
+        from rtla.rollout.mujoco import _mujoco
+
+        states = _initial_states(_mujoco(), model, q)
+    else:
+        states = np.tile(template, (len(q), 1))
+        states[:, 1 : 1 + q.shape[1]] = q
     states[:, 1 + model.nq : 1 + model.nq + q.shape[1]] = qd
     return states
+
+
+@dataclass
+class ReplanTimes:
+    """Wall time (s) of the last re-plan's parts."""
+
+    identification: float = 0.0
+    prediction: float = 0.0
+    plan: float = 0.0
+    history: list[dict[str, float]] = field(default_factory=list)
 
 
 class PredictiveReplanner:
@@ -129,29 +185,63 @@ class PredictiveReplanner:
         self.settings = settings if settings is not None else PredictiveSettings()
         dt = predictor.basis.step
         starts = np.asarray(starts, dtype=float)
+        g, n = starts.shape
         #: The servo reference executed so far and planned from now, ``(G, M + 1, N)``.
         self.reference_q, self.reference_qd = integrate_segment(
             starts, np.zeros_like(starts), np.asarray(accelerations, dtype=float), dt
         )
         self._start_states = physics_states(predictor, starts, np.zeros_like(starts))
+        self._template = self._start_states[0].copy()
         self._measured: dict[int, np.ndarray] = {}
-        self.parameters = ArmParameters(predictor.model, starts.shape[1], self.settings.identify)
+        self._pending: list[Samples] = []
+        self.parameters = ArmParameters(predictor.model, n, self.settings.identify)
+        self.linear = (
+            LinearIdentification(predictor.model, n, g, self.settings.identify, self.settings.ridge)
+            if self.settings.identification == "linear" and self.parameters.count
+            else None
+        )
         #: The current estimate of every reach's log-factors ``(G, P)``.
-        self.log_factors = np.zeros((len(starts), self.parameters.count))
+        self.log_factors = np.zeros((g, self.parameters.count))
         self._pool = ModelPool(self.parameters)
-        if self.parameters.count:  # the identification's models, made once per batch
-            self._pool.reserve(len(starts) * (self.parameters.count + 1))
+        # the models of the predictions (and of the Gauss-Newton probes), made once
+        gauss_newton = self.linear is None and self.parameters.count
+        self._pool.reserve(g * (self.parameters.count + 1) if gauss_newton else g)
         self._last_end: np.ndarray | None = None
         self._last_remaining: float | None = None
+        #: Wall time of the last re-plan's identification, prediction and planning.
+        self.times = ReplanTimes()
+
+    def observe(self, samples: Samples) -> None:
+        """Take the states measured at the control rate during the segment just executed
+        (:func:`~rtla.rollout.closed_loop.execute_closed_loop` calls it); they are
+        used at the next re-plan."""
+        self._pending.append(samples)
 
     def _simulate(
-        self, models: list[Any] | None, states: np.ndarray, plan_q: np.ndarray, plan_qd: np.ndarray
+        self,
+        models: list[Any],
+        states: np.ndarray,
+        plan_q: np.ndarray,
+        plan_qd: np.ndarray,
+        substeps: int | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        q, qd, _ = simulate_plan(self.predictor, states, plan_q, plan_qd, models=models)
-        return q, qd
+        """Simulated angles and velocities on the grid after the start, ``(R, K, N)``."""
+        sub = self.predictor.substeps if substeps is None else substeps
+        step = self.predictor.basis.step / sub
+        for model in models:
+            model.opt.timestep = step
+        q, qd, _, _ = simulate_steps(self.predictor, states, plan_q, plan_qd, models, sub)
+        return q[:, sub - 1 :: sub], qd[:, sub - 1 :: sub]
 
     def _identify(self, step: int) -> None:
-        """Refit the log-factors to the measurements of the window before ``step``."""
+        """Refit the log-factors to the measurements up to ``step``."""
+        if self.linear is not None:
+            for samples in self._pending:
+                self.linear.add(samples)
+            self._pending.clear()
+            self.log_factors = self.linear.log_factors()
+            return
+        self._pending.clear()
         window = round(self.settings.window_s / self.predictor.basis.step)
         earlier = [k for k in self._measured if k <= step - window]
         origin = max(earlier, default=0)
@@ -159,7 +249,7 @@ class PredictiveReplanner:
             states = self._start_states
         else:
             measured = self._measured[origin]
-            states = physics_states(self.predictor, measured[:, 0], measured[:, 1])
+            states = physics_states(self.predictor, measured[:, 0], measured[:, 1], self._template)
         steps = np.array([k for k in sorted(self._measured) if origin < k <= step])
         data = np.stack([self._measured[k] for k in steps], axis=1)  # (G, m, 2, N)
         self.log_factors = identify(
@@ -175,6 +265,11 @@ class PredictiveReplanner:
             ridge=self.settings.ridge,
         )
 
+    def prediction_substeps(self, steps: int) -> int:
+        """Physics steps per grid step of a prediction over ``steps`` grid steps."""
+        budget, most = self.settings.prediction_steps, self.predictor.substeps
+        return most if budget is None else min(most, max(1, budget // steps))
+
     def predicted_end(
         self, states: np.ndarray, reference: Reference, accelerations: np.ndarray
     ) -> np.ndarray:
@@ -183,27 +278,33 @@ class PredictiveReplanner:
         identified arms, or the nominal one without identification)."""
         dt = self.predictor.basis.step
         plan_q, plan_qd = integrate_segment(reference.q, reference.qd, accelerations, dt)
-        models = self._pool.models(self.log_factors) if self.parameters.count else None
-        return self._simulate(models, states, plan_q, plan_qd)[0][:, -1]
+        models = self._pool.models(self.log_factors)
+        sub = self.prediction_substeps(accelerations.shape[1])
+        return self._simulate(models, states, plan_q, plan_qd, sub)[0][:, -1]
 
     def __call__(
         self, q: np.ndarray, qd: np.ndarray, remaining: float, now: Reference
     ) -> Reference:
         """The new reference from the measured ``q``, ``qd`` ``(G, N)`` with ``remaining``
         seconds left, continuing ``now`` (the reference being executed)."""
+        started = time.perf_counter()
         steps = now.accelerations.shape[1]
         step = self.reference_q.shape[1] - 1 - steps
         dt = self.predictor.basis.step
         self._measured[step] = np.stack([q, qd], axis=1)
         if self.parameters.count:
             self._identify(step)
-        states = physics_states(self.predictor, q, qd)
+        identified = time.perf_counter()
+        states = physics_states(self.predictor, q, qd, self._template)
         rest = np.zeros_like(q)
         offset = np.zeros_like(q)
         plan = now.accelerations
         drift = np.zeros_like(q)
+        simulating = 0.0
         for iteration in range(self.settings.iterations):
+            before = time.perf_counter()
             end = self.predicted_end(states, now, plan)
+            simulating += time.perf_counter() - before
             if iteration == 0 and self._last_end is not None and not self.parameters.count:
                 assert self._last_remaining is not None
                 rate = (end - self._last_end) / (self._last_remaining - remaining)
@@ -216,7 +317,21 @@ class PredictiveReplanner:
         self._last_remaining = remaining
         new_q, new_qd = integrate_segment(now.q, now.qd, plan, dt)
         self.reference_q[:, step:], self.reference_qd[:, step:] = new_q, new_qd
+        finished = time.perf_counter()
+        times = self.times
+        times.identification = identified - started
+        times.prediction = simulating
+        times.plan = finished - identified - simulating
+        times.history.append(
+            {"identification": times.identification, "prediction": simulating, "plan": times.plan}
+        )
         return Reference(now.q, now.qd, plan)
 
 
-__all__ = ["PredictiveReplanner", "PredictiveSettings", "physics_states"]
+__all__ = [
+    "IDENTIFICATIONS",
+    "PredictiveReplanner",
+    "PredictiveSettings",
+    "ReplanTimes",
+    "physics_states",
+]
