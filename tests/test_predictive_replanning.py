@@ -170,6 +170,22 @@ def test_the_linear_identification_recovers_the_gains_and_damping_a_perturbation
     for mine, theirs in zip(ModelPool(parameters).models(estimate), arms, strict=True):
         np.testing.assert_allclose(mine.actuator_gainprm, theirs.actuator_gainprm, rtol=1e-6)
         np.testing.assert_allclose(mine.dof_damping, theirs.dof_damping, rtol=1e-6)
+    # the gains alone (2 x 2 systems solved in closed form), on arms whose damping is nominal
+    gain_only = perturbed_models(nominal, 4, 11, np.arange(6), PerturbationRanges((1, 1), (1, 1)))
+    q, qd, _, (targets_q, targets_qd) = simulate_steps(
+        rollout, states, plan_q, plan_qd, models=gain_only
+    )
+    identification = LinearIdentification(nominal, 3, 4, ("gains",), ridge=1e-10, stride=3)
+    identification.add(
+        Samples(
+            h,
+            np.concatenate([starts[:, None], q], axis=1),
+            np.concatenate([np.zeros_like(starts)[:, None], qd], axis=1),
+            targets_q,
+            targets_qd,
+        )
+    )
+    np.testing.assert_allclose(identification.log_factors(), np.log(gains), atol=1e-6)
     with pytest.raises(ConfigurationError, match="gauss_newton"):
         LinearIdentification(nominal, 3, 4, ("masses",))
 

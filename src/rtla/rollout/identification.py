@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -61,7 +62,7 @@ class ArmParameters:
                 f"got {', '.join(map(str, unknown))}"
             )
 
-    @property
+    @cached_property
     def sizes(self) -> dict[str, int]:
         """Factors per identified group (groups with nothing to scale left out)."""
         model, n = self.model, self.n_joints
@@ -72,7 +73,7 @@ class ArmParameters:
         }
         return {g: available[g] for g in self.groups if available[g]}
 
-    @property
+    @cached_property
     def count(self) -> int:
         """``P``, the number of log-factors."""
         return sum(self.sizes.values())

@@ -41,6 +41,7 @@ from rtla.rollout.inverse_dynamics import inverse_dynamics
 LINEAR_GROUPS = ("gains", "damping")
 #: Largest |log-factor| (as the Gauss-Newton identification: a factor of 2).
 BOUND = 0.7
+LOW, HIGH = float(np.exp(-BOUND)), float(np.exp(BOUND))
 #: Below this many samples a loop over :func:`mujoco.mj_inverse` (a few microseconds
 #: each) beats the vectorised pass (about a millisecond and a half whatever the batch).
 LOOP_SAMPLES = 256
@@ -155,11 +156,21 @@ class LinearIdentification:
 
     def factors(self) -> np.ndarray:
         """``(G, N, r)`` the identified factors of the free columns (ones without data)."""
-        r = self.normal.shape[-1]
-        ridge = self.ridge * np.diagonal(self.normal, axis1=-2, axis2=-1) + 1e-12  # (G, N, r)
-        system = self.normal + ridge[..., None] * np.eye(r)
-        solution = np.linalg.solve(system, (self.moment + ridge)[..., None])[..., 0]
-        return np.clip(solution, np.exp(-BOUND), np.exp(BOUND))
+        normal, r = self.normal, self.normal.shape[-1]
+        ridge = self.ridge * np.diagonal(normal, axis1=-2, axis2=-1) + 1e-12  # (G, N, r)
+        rhs = self.moment + ridge
+        if r == 2:  # the gains alone: 2 x 2 systems in closed form
+            a, b = normal[..., 0, 0] + ridge[..., 0], normal[..., 0, 1]
+            d = normal[..., 1, 1] + ridge[..., 1]
+            determinant = a * d - b * b
+            solution = np.stack(
+                [d * rhs[..., 0] - b * rhs[..., 1], a * rhs[..., 1] - b * rhs[..., 0]], -1
+            )
+            solution /= determinant[..., None]
+        else:
+            system = normal + ridge[..., None] * np.eye(r)
+            solution = np.linalg.solve(system, rhs[..., None])[..., 0]
+        return np.minimum(np.maximum(solution, LOW), HIGH)
 
     def log_factors(self) -> np.ndarray:
         """``(G, P)`` log-factors in the order of

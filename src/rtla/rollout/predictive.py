@@ -196,7 +196,14 @@ class PredictiveReplanner:
         self._pending: list[Samples] = []
         self.parameters = ArmParameters(predictor.model, n, self.settings.identify)
         self.linear = (
-            LinearIdentification(predictor.model, n, g, self.settings.identify, self.settings.ridge)
+            LinearIdentification(
+                predictor.model,
+                n,
+                g,
+                self.settings.identify,
+                self.settings.ridge,
+                self.settings.sample_stride,
+            )
             if self.settings.identification == "linear" and self.parameters.count
             else None
         )
@@ -291,7 +298,8 @@ class PredictiveReplanner:
         steps = now.accelerations.shape[1]
         step = self.reference_q.shape[1] - 1 - steps
         dt = self.predictor.basis.step
-        self._measured[step] = np.stack([q, qd], axis=1)
+        if self.linear is None:  # the Gauss-Newton identification fits these
+            self._measured[step] = np.stack([q, qd], axis=1)
         if self.parameters.count:
             self._identify(step)
         identified = time.perf_counter()
