@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -134,8 +135,29 @@ def test_segments_without_replanning_equal_one_mujoco_rollout(perturbation):
     thetas = rng.normal(scale=20.0, size=(4, basis.n_basis, 3))
     starts = ARM3.default_start() + rng.normal(scale=0.2, size=(4, 3))
     accelerations = basis.accelerations(thetas)[:, 1:]
-    run = execute_closed_loop(rollout, accelerations, starts, lambda *_: None, 0.1)
+    observed = []
+
+    class Observer:  # a planner that keeps the plan and reads the control-rate states
+        def __call__(self, *_):
+            return None
+
+        def observe(self, samples):
+            observed.append(samples)
+
+    run = execute_closed_loop(rollout, accelerations, starts, Observer(), 0.1)
     whole = rollout.trajectory(thetas, starts)
+    # one segment's samples before each re-plan, at the physics step, on the grid's states
+    sub = rollout.substeps
+    assert len(observed) == len(run.replan_steps) and len(run.samples) == 5
+    for samples, (begin, end) in zip(
+        observed, itertools.pairwise((0, *run.replan_steps)), strict=True
+    ):
+        assert samples.step == basis.step / sub and samples.q.shape[1] == (end - begin) * sub + 1
+        np.testing.assert_array_equal(samples.q[:, ::sub], run.q[:, begin : end + 1])
+        np.testing.assert_array_equal(samples.qd[:, ::sub], run.qd[:, begin : end + 1])
+        np.testing.assert_allclose(
+            samples.targets_q[:, sub - 1 :: sub], run.reference[:, begin + 1 : end + 1]
+        )
     np.testing.assert_array_equal(run.q, whole.q)
     np.testing.assert_array_equal(run.qd[:, 1:], whole.qd[:, 1:])
     assert run.replan_steps == (5, 10, 15, 20) and len(run.replan_seconds) == 4

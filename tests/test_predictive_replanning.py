@@ -102,10 +102,16 @@ def test_re_planned_on_the_arm_that_executes_the_reach_ends_on_its_target(model)
     starts = _starts(len(GOALS))
     targets = model.kinematic_target(GOALS, starts)
     open_loop = rollout.final_configuration(model.predict(GOALS, starts), starts)
-    run = closed_loop_reaches(model, rollout, GOALS, starts, 0.1)
+    exact = PredictiveSettings(prediction_steps=None)  # predicted at the arm's time step
+    run = closed_loop_reaches(model, rollout, GOALS, starts, 0.1, predictive=exact)
     closed = np.abs(run.final_configuration - targets).max(axis=-1)
     assert np.all(closed < 1e-3)
     assert np.all(closed <= np.abs(open_loop - targets).max(axis=-1) + 1e-9)
+    # the default predicts on a coarser time step while much of the reach is left: the
+    # last re-plans, at the arm's, land within a small fraction of R_c (10 mm here)
+    run = closed_loop_reaches(model, rollout, GOALS, starts, 0.1)
+    miss = np.linalg.norm(ARM3.forward(run.final_configuration) - ARM3.forward(targets), axis=-1)
+    assert miss.max() < 0.003
 
 
 def test_the_closed_loop_beats_the_open_loop_on_perturbed_arms(model):

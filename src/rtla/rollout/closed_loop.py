@@ -21,6 +21,7 @@ import itertools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any, Protocol
 
 import numpy as np
@@ -173,6 +174,13 @@ def _initial_states(mujoco: Any, model: Any, starts: np.ndarray) -> np.ndarray:
     return initial
 
 
+@lru_cache(maxsize=1)
+def _serial(mujoco: Any) -> Any:
+    """One :class:`mujoco.rollout.Rollout` without threads, kept: a small batch runs in
+    the calling thread without making one per call."""
+    return mujoco.rollout.Rollout(nthread=0)
+
+
 def simulate_steps(
     rollout: Any,
     states: np.ndarray,
@@ -199,9 +207,10 @@ def simulate_steps(
     control = np.ascontiguousarray(np.concatenate(targets, axis=-1))
     initial = np.ascontiguousarray(states)
     threads = rollout._thread_data
-    # a small batch runs in the calling thread: no thread pool to start for it
-    data = threads if len(initial) >= 2 * len(threads) else threads[0]
-    simulated, _ = mujoco.rollout.rollout(models, data, initial, control)
+    if len(initial) >= 2 * len(threads):
+        simulated, _ = mujoco.rollout.rollout(models, threads, initial, control)
+    else:  # a small batch runs in the calling thread: no thread pool to start for it
+        simulated, _ = _serial(mujoco).rollout(models, threads[0], initial, control)
     return (
         simulated[..., 1 : 1 + n],
         simulated[..., 1 + model.nq : 1 + model.nq + n],

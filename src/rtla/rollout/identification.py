@@ -104,14 +104,18 @@ class ModelPool:
     """Copies of a compiled model, made once (a copy takes about a millisecond) and
     re-parametrised in place by :meth:`models`."""
 
-    def __init__(self, parameters: ArmParameters) -> None:
+    def __init__(self, parameters: ArmParameters, disable: int = 0) -> None:
         self.parameters = parameters
+        #: ``mjtDisableBit`` flags set on every copy (what a prediction need not compute).
+        self.disable = int(disable)
         self._copies: list[Any] = []
 
     def reserve(self, count: int) -> None:
         """Make ``count`` copies now (not during the first identification)."""
         while len(self._copies) < count:
-            self._copies.append(copy.copy(self.parameters.model))
+            model = copy.copy(self.parameters.model)
+            model.opt.disableflags |= self.disable
+            self._copies.append(model)
 
     def models(self, log_factors: np.ndarray) -> list[Any]:
         """One model per row of ``log_factors`` ``(R, P)`` (valid until the next call)."""

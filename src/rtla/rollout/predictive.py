@@ -58,8 +58,8 @@ class PredictiveSettings:
     Attributes
     ----------
     iterations
-        Simulations of the rest of the reach per re-plan (each moves the offset by the
-        predicted miss; 1 was within 0.1 mm of 3 on the human arm).
+        Most simulations of the rest of the reach per re-plan (each moves the offset by
+        the predicted miss).
     identify
         Parameter groups of the executing arm estimated online
         (:data:`rtla.rollout.identification.PARAMETER_GROUPS`; the linear
@@ -72,9 +72,10 @@ class PredictiveSettings:
         The linear identification uses every ``sample_stride``-th control step of the
         measured states (each one's equations are exact; fewer cost less).
     prediction_steps
-        Most physics steps of one prediction: with ``K`` grid steps left it runs
-        ``min(substeps, max(1, prediction_steps // K))`` per grid step (``None``: the
-        executing arm's substeps always).
+        Most physics steps a re-plan simulates: with ``K`` grid steps left its
+        simulations run ``min(substeps, max(1, prediction_steps // K))`` per grid step
+        (``None``: the executing arm's substeps always), and as many of the
+        ``iterations`` as the budget holds (at least one).
     window_s
         Seconds of measured motion (back from each re-plan) the Gauss-Newton
         identification fits (the linear one fits all of it).
@@ -89,11 +90,11 @@ class PredictiveSettings:
         re-planned every 0.04 s).
     """
 
-    iterations: int = 2
+    iterations: int = 1
     identify: tuple[str, ...] = ("gains",)
     identification: str = "linear"
-    sample_stride: int = 1
-    prediction_steps: int | None = None
+    sample_stride: int = 5
+    prediction_steps: int | None = 80
     window_s: float = 0.4
     identification_steps: int = 2
     ridge: float = 1e-3
@@ -150,6 +151,16 @@ class ReplanTimes:
     prediction: float = 0.0
     plan: float = 0.0
     history: list[dict[str, float]] = field(default_factory=list)
+
+
+def _needless(model: Any) -> int:
+    """What a prediction on ``model`` need not compute: its sensors, and contacts when
+    no geom can collide (rtla's arms have none); the motion is the same bit for bit."""
+    import mujoco
+
+    flags = mujoco.mjtDisableBit
+    colliding = np.any(model.geom_contype != 0) or np.any(model.geom_conaffinity != 0)
+    return int(flags.mjDSBL_SENSOR) | (0 if colliding else int(flags.mjDSBL_CONTACT))
 
 
 class PredictiveReplanner:
@@ -209,7 +220,7 @@ class PredictiveReplanner:
         )
         #: The current estimate of every reach's log-factors ``(G, P)``.
         self.log_factors = np.zeros((g, self.parameters.count))
-        self._pool = ModelPool(self.parameters)
+        self._pool = ModelPool(self.parameters, _needless(predictor.model))
         # the models of the predictions (and of the Gauss-Newton probes), made once
         gauss_newton = self.linear is None and self.parameters.count
         self._pool.reserve(g * (self.parameters.count + 1) if gauss_newton else g)
@@ -277,6 +288,15 @@ class PredictiveReplanner:
         budget, most = self.settings.prediction_steps, self.predictor.substeps
         return most if budget is None else min(most, max(1, budget // steps))
 
+    def prediction_iterations(self, steps: int) -> int:
+        """Simulations of a re-plan with ``steps`` grid steps left: up to
+        :attr:`PredictiveSettings.iterations`, as many as its physics-step budget holds
+        (at least one)."""
+        budget, most = self.settings.prediction_steps, self.settings.iterations
+        if budget is None:
+            return most
+        return min(most, max(1, budget // (steps * self.prediction_substeps(steps))))
+
     def predicted_end(
         self, states: np.ndarray, reference: Reference, accelerations: np.ndarray
     ) -> np.ndarray:
@@ -309,7 +329,7 @@ class PredictiveReplanner:
         plan = now.accelerations
         drift = np.zeros_like(q)
         simulating = 0.0
-        for iteration in range(self.settings.iterations):
+        for iteration in range(self.prediction_iterations(steps)):
             before = time.perf_counter()
             end = self.predicted_end(states, now, plan)
             simulating += time.perf_counter() - before
