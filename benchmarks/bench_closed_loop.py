@@ -38,7 +38,7 @@ import numpy as np  # noqa: E402
 
 import rtla  # noqa: E402
 from _report import machine_description, merged_arm_rows, success_cell, write_report  # noqa: E402
-from rtla.evaluate_closed_loop import closed_loop_metrics  # noqa: E402
+from rtla.evaluate_closed_loop import closed_loop_metrics, single_replan_time  # noqa: E402
 from rtla.rollout.closed_loop import ORIGINS  # noqa: E402
 from rtla.rollout.mujoco import MujocoRollout  # noqa: E402
 from rtla.rtm import AmortisedRTM, ServoCorrectedRTM, refine  # noqa: E402
@@ -58,6 +58,18 @@ def metrics(distance: np.ndarray, radius: float) -> dict[str, float]:
 
 def load() -> float:
     return os.getloadavg()[0]
+
+
+def physics_step_us(rollout: MujocoRollout, steps: int = 5000) -> float:
+    """CPU time of one ``mj_step`` of the arm's model now (a yardstick for the re-plan
+    times on a shared machine: a re-plan simulates up to 80 such steps)."""
+    import mujoco
+
+    data = mujoco.MjData(rollout.model)
+    started = time.process_time()
+    for _ in range(steps):
+        mujoco.mj_step(rollout.model, data)
+    return 1e6 * (time.process_time() - started) / steps
 
 
 def benchmark_arm(label: str, arguments: argparse.Namespace, n_goals: int) -> dict:
@@ -104,9 +116,13 @@ def benchmark_arm(label: str, arguments: argparse.Namespace, n_goals: int) -> di
         rollout = MujocoRollout.for_arm(arm, basis, perturbation=perturbation)
         task = rtla.ReachTask(arm, goals, starts, settings=settings, rollout=rollout)
         distances[f"{name}_open"] = task.distance(thetas)
-        closed, distance, _ = closed_loop_metrics(
+        closed, distance, run = closed_loop_metrics(
             model, rollout, goals, starts, arguments.every, radius
         )
+        if name == "perturbed":  # the same single re-plans in CPU time
+            closed["single_replan_cpu_time_s"] = single_replan_time(
+                model, run, goals, starts, rollout, clock=time.process_time
+            )
         distances[f"{name}_closed"] = distance
         out[f"{name}_open_loop"] = metrics(distances[f"{name}_open"], radius)
         out[f"{name}_closed_loop"] = {**metrics(distance, radius), **closed}
@@ -117,6 +133,7 @@ def benchmark_arm(label: str, arguments: argparse.Namespace, n_goals: int) -> di
     for goal in goals[:50]:
         model.predict(goal[None])
     out["query_single_ms"] = 1000 * (time.perf_counter() - started) / 50
+    out["physics_step_us"] = physics_step_us(nominal)
     out["load_during_timing"] = load()
     out["segment_history"] = model.segments.history if model.segments else []
     out["distances_m"] = {k: v.tolist() for k, v in distances.items()}
@@ -154,6 +171,19 @@ def figure(arms: list[dict]) -> None:
     fig.savefig(FIGURE, dpi=110)
 
 
+def split_cell(closed: dict) -> str:
+    """The perturbed closed loop's single re-plan: CPU time, then the wall time of its
+    parts (rows measured before the split have none)."""
+    if "single_replan_split_s" not in closed:
+        return "-"
+    split = closed["single_replan_split_s"]
+    parts = " / ".join(f"{1e3 * split[k]:.2f}" for k in ("identification", "prediction", "plan"))
+    return (
+        f"{1e3 * closed['single_replan_cpu_time_s']:.2f} ms; {parts} ms; "
+        f"+ {1e3 * split['observe']:.2f} ms"
+    )
+
+
 def markdown(report: dict) -> str:
     lines = [
         "# Closed-loop correction on the servo-driven arm (MuJoCo)",
@@ -171,8 +201,10 @@ def markdown(report: dict) -> str:
         "| arm | T | profile | origin, DT | nominal, open loop | nominal, closed loop | "
         "nominal + 10 updates | perturbed, open loop | perturbed, closed loop | training "
         "(base + correction + segments) | budget | query single | one re-plan single / "
-        "batched per goal | load |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "batched per goal | single re-plan: CPU; identification / prediction / plan; + "
+        "samples of the segment before | "
+        "mj_step | load |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
 
     cell = success_cell
@@ -181,6 +213,7 @@ def markdown(report: dict) -> str:
         t = arm["training_time_s"]
         closed = arm["nominal_closed_loop"]
         refined = cell(arm["nominal_refined_10"]) if "nominal_refined_10" in arm else "-"
+        step = f"{arm['physics_step_us']:.1f} us" if "physics_step_us" in arm else "-"
         lines.append(
             f"| {arm['arm']} | {arm['duration_s']:g} s | {arm['profile']} "
             f"| {arm['origin']}, {arm['replan_every_s']:g} s | {cell(arm['nominal_open_loop'])} "
@@ -191,6 +224,8 @@ def markdown(report: dict) -> str:
             f"| {arm['query_single_ms']:.2f} ms "
             f"| {1e3 * closed['single_replan_time_s']:.2f} / "
             f"{1e3 * closed['replan_time_per_goal_s']:.3f} ms "
+            f"| {split_cell(arm['perturbed_closed_loop'])} "
+            f"| {step} "
             f"| {arm['load_during_training']:.1f} / {arm['load_during_timing']:.1f} |"
         )
     lines += [
@@ -198,7 +233,15 @@ def markdown(report: dict) -> str:
         "Cells: success within R_c (median / p95 distance). Budget: gradient steps of "
         "the amortised base model and roll-outs per round of the servo correction (half "
         "as many reaches per round for the segments). Load: 1-minute load average "
-        "at the end of training / of the timing (2 cores, shared). Targets (issue 9): "
+        "at the end of training / of the timing (2 cores, shared). Single re-plan: the "
+        "perturbed closed loop's first re-plan of one goal (median of 50), wall time in "
+        "`one re-plan`, CPU time and the wall time of its identification (the factors "
+        "solved for), prediction (simulations) and plan (segment, reference) in the next "
+        "column, then the wall time of accumulating the samples measured in the segment "
+        "before it (`observe`, done as they arrive, between re-plans; not in the re-plan's "
+        "time); mj_step: CPU time of one physics step of the "
+        "arm's model at the time of the timing (a prediction runs at most 80). "
+        "Targets (issue 9): "
         "one-shot >= 99 % nominal, 100 % with <= 10 refinement updates (`--refine`; "
         "`bench_dynamic.py` measures it), >= 95 % perturbed "
         "open loop, >= 99 % perturbed closed loop, one re-plan <= 1 ms, query <= 0.5 ms, "

@@ -45,6 +45,8 @@ def closed_loop_metrics(
         "time_per_goal_s": elapsed / g,
         "replan_time_per_goal_s": float(sum(run.replan_seconds)) / (g * replans),
     }
+    if run.observe_seconds:  # the planner's work on the samples between re-plans
+        metrics["observe_time_per_goal_s"] = float(sum(run.observe_seconds)) / (g * replans)
     split: dict[str, float] = {}
     metrics["single_replan_time_s"] = single_replan_time(
         model, run, goals, starts, rollout, split=split
@@ -62,12 +64,14 @@ def single_replan_time(
     rollout: Any = None,
     count: int = 50,
     split: dict[str, float] | None = None,
+    clock: Any = time.perf_counter,
 ) -> float:
     """Median time (s) of one goal's re-plan at the run's first re-plan instant (as the
     closed loop asks it: continuing the reference for a ``"reference"`` model, through
     the nominal simulator of ``rollout`` for a ``"predictive"`` one, which is first
     handed the states the run measured before that instant; ``split`` then receives the
-    medians of its identification, prediction and planning)."""
+    medians of its identification, prediction and planning, in wall time). ``clock``:
+    the timer (:func:`time.process_time` for CPU time)."""
     k = run.replan_steps[0]
     remaining = float(run.t[-1] - run.t[k])
     targets = model.kinematic_target(goals[:count], starts[:count])
@@ -87,20 +91,20 @@ def single_replan_time(
             if first is not None:  # what the arm measured before the first re-plan
                 replanner.observe(_one_goal(first, one))
             reference = Reference(now.q[one], now.qd[one], now.accelerations[one])
-            started = time.perf_counter()
+            started = clock()
             replanner(run.q[one, k], run.qd[one, k], remaining, reference)
-            times.append(time.perf_counter() - started)
+            times.append(clock() - started)
             parts.append(replanner.times.history[-1])
         if split is not None:
             split.update({name: float(np.median([p[name] for p in parts])) for name in parts[0]})
         return float(np.median(times))
     for i in range(min(count, len(goals))):
         reference = Reference(now.q[i], now.qd[i], now.accelerations[i]) if continued else None
-        started = time.perf_counter()
+        started = clock()
         model.replan(
             run.q[i, k], run.qd[i, k], remaining, goals[i], targets=targets[i], reference=reference
         )
-        times.append(time.perf_counter() - started)
+        times.append(clock() - started)
     return float(np.median(times))
 
 

@@ -130,6 +130,8 @@ class ClosedLoopRun:
     references: dict[int, Reference] = field(default_factory=dict)
     #: The states measured at the control rate in each segment (:class:`Samples`).
     samples: list[Samples] = field(default_factory=list)
+    #: Wall time of each batched ``planner.observe`` call (planners that have one).
+    observe_seconds: list[float] = field(default_factory=list)
 
     @property
     def final_configuration(self) -> np.ndarray:
@@ -313,7 +315,9 @@ def execute_closed_loop(
         )
         run.samples.append(measured)
         if observe is not None and end < total:
+            started = time.perf_counter()
             observe(measured)
+            run.observe_seconds.append(time.perf_counter() - started)
         plan_q, plan_qd, plan_a = plan_q[:, length:], plan_qd[:, length:], plan_a[:, length:]
     return run
 

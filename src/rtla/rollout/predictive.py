@@ -145,8 +145,11 @@ def physics_states(
 
 @dataclass
 class ReplanTimes:
-    """Wall time (s) of the last re-plan's parts."""
+    """Wall time (s) of the last re-plan's parts (identification: solving for the
+    factors) and of the last :meth:`PredictiveReplanner.observe` (accumulating a
+    segment's samples)."""
 
+    observe: float = 0.0
     identification: float = 0.0
     prediction: float = 0.0
     plan: float = 0.0
@@ -204,7 +207,6 @@ class PredictiveReplanner:
         self._start_states = physics_states(predictor, starts, np.zeros_like(starts))
         self._template = self._start_states[0].copy()
         self._measured: dict[int, np.ndarray] = {}
-        self._pending: list[Samples] = []
         self.parameters = ArmParameters(predictor.model, n, self.settings.identify)
         self.linear = (
             LinearIdentification(
@@ -231,9 +233,13 @@ class PredictiveReplanner:
 
     def observe(self, samples: Samples) -> None:
         """Take the states measured at the control rate during the segment just executed
-        (:func:`~rtla.rollout.closed_loop.execute_closed_loop` calls it); they are
-        used at the next re-plan."""
-        self._pending.append(samples)
+        (:func:`~rtla.rollout.closed_loop.execute_closed_loop` calls it). The linear
+        identification accumulates them here, as a controller does while the samples
+        arrive (:attr:`ReplanTimes.observe`); the next re-plan solves."""
+        started = time.perf_counter()
+        if self.linear is not None:
+            self.linear.add(samples)
+        self.times.observe = time.perf_counter() - started
 
     def _simulate(
         self,
@@ -254,12 +260,8 @@ class PredictiveReplanner:
     def _identify(self, step: int) -> None:
         """Refit the log-factors to the measurements up to ``step``."""
         if self.linear is not None:
-            for samples in self._pending:
-                self.linear.add(samples)
-            self._pending.clear()
             self.log_factors = self.linear.log_factors()
             return
-        self._pending.clear()
         window = round(self.settings.window_s / self.predictor.basis.step)
         earlier = [k for k in self._measured if k <= step - window]
         origin = max(earlier, default=0)
@@ -351,8 +353,14 @@ class PredictiveReplanner:
         times.prediction = simulating
         times.plan = finished - identified - simulating
         times.history.append(
-            {"identification": times.identification, "prediction": simulating, "plan": times.plan}
+            {
+                "observe": times.observe,
+                "identification": times.identification,
+                "prediction": simulating,
+                "plan": times.plan,
+            }
         )
+        times.observe = 0.0
         return Reference(now.q, now.qd, plan)
 
 
