@@ -187,7 +187,7 @@ def _closed_loop_summary(
     def mean_of(key: str) -> float:
         return sum(p["closed_loop"][key] * m for p, m in zip(parts, sizes, strict=True)) / n
 
-    return {
+    summary = {
         "success_rate": float(np.mean(distance < parts[0]["radius"])),
         "median_distance_m": float(np.median(distance)),
         "p95_distance_m": float(np.quantile(distance, 0.95)),
@@ -199,6 +199,11 @@ def _closed_loop_summary(
         "replan_time_per_goal_s": mean_of("replan_time_per_goal_s"),
         "single_replan_time_s": first["single_replan_time_s"],
     }
+    if "observe_time_per_goal_s" in first:  # predictive re-plans
+        summary["observe_time_per_goal_s"] = mean_of("observe_time_per_goal_s")
+    if "single_replan_split_s" in first:
+        summary["single_replan_split_s"] = first["single_replan_split_s"]
+    return summary
 
 
 def evaluate_chunks(

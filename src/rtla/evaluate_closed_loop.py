@@ -90,9 +90,9 @@ def single_replan_time(
             first = run.samples[0] if run.samples else None
             if first is not None:  # what the arm measured before the first re-plan
                 replanner.observe(_one_goal(first, one))
-            reference = Reference(now.q[one], now.qd[one], now.accelerations[one])
+            current = Reference(now.q[one], now.qd[one], now.accelerations[one])
             started = clock()
-            replanner(run.q[one, k], run.qd[one, k], remaining, reference)
+            replanner(run.q[one, k], run.qd[one, k], remaining, current)
             times.append(clock() - started)
             parts.append(replanner.times.history[-1])
         if split is not None:

@@ -159,6 +159,7 @@ class LinearIdentification:
         normal, r = self.normal, self.normal.shape[-1]
         ridge = self.ridge * np.diagonal(normal, axis1=-2, axis2=-1) + 1e-12  # (G, N, r)
         rhs = self.moment + ridge
+        solution: np.ndarray
         if r == 2:  # the gains alone: 2 x 2 systems in closed form
             a, b = normal[..., 0, 0] + ridge[..., 0], normal[..., 0, 1]
             d = normal[..., 1, 1] + ridge[..., 1]
