@@ -10,7 +10,14 @@ import pytest
 
 import rtla
 from rtla.errors import ConfigurationError
-from rtla.rollout.closed_loop import Samples, closed_loop_reaches, simulate_plan, simulate_steps
+from rtla.rollout.closed_loop import (
+    Reference,
+    Samples,
+    closed_loop_reaches,
+    simulate_plan,
+    simulate_steps,
+)
+from rtla.rollout.controllers import servo_targets
 from rtla.rollout.identification import ArmParameters, ModelPool, identify
 from rtla.rollout.linear_identification import LinearIdentification
 from rtla.rollout.mujoco import MujocoRollout, planar_arm_mjcf
@@ -208,3 +215,28 @@ def test_a_coarse_prediction_ends_at_the_executing_arms_time_step():
         PredictiveSettings(prediction_steps=0)
     with pytest.raises(ConfigurationError, match="identification must be"):
         PredictiveSettings(identification="newton")
+
+
+def test_a_coarse_prediction_with_the_arms_servo_lead_is_closer_to_the_arms_own():
+    basis = rtla.ReachSettings().basis()
+    rollout = MujocoRollout.for_arm(ARM3, basis)
+    starts = _starts(4)
+    rng = np.random.default_rng(8)
+    accelerations = rng.normal(scale=30.0, size=(4, basis.n_steps, 3))
+    now = Reference(starts, np.zeros_like(starts), accelerations[:, 5:])
+    states = physics_states(rollout, starts, np.zeros_like(starts))
+
+    def end(**options):
+        settings = PredictiveSettings(identify=(), **options)
+        replanner = PredictiveReplanner(rollout, starts, starts, accelerations, settings)
+        return replanner.predicted_end(states, now, now.accelerations)
+
+    exact = end(prediction_steps=None)  # the arm's own time step: what it does
+    lead = np.abs(end(prediction_steps=40) - exact).max()  # 2 substeps instead of 10
+    plain = np.abs(end(prediction_steps=40, matched_lead=False) - exact).max()
+    assert lead < 0.5 * plain
+    # the servo targets at a lead of one physics step are the default ones
+    plan = rng.normal(size=(2, 6, 3))
+    np.testing.assert_array_equal(servo_targets(plan, 4, 1.0), servo_targets(plan, 4))
+    half = servo_targets(plan, 4, 0.5)  # halfway through each physics step
+    np.testing.assert_allclose(half[:, 0], plan[:, 0] + (plan[:, 1] - plan[:, 0]) / 8)

@@ -190,6 +190,7 @@ def simulate_steps(
     plan_qd: np.ndarray,
     models: list[Any] | None = None,
     substeps: int | None = None,
+    lead: float = 1.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
     """Simulate reaches from MuJoCo full physics states ``(G, nstate)`` with the servo
     reference ``plan_q``, ``plan_qd`` ``(G, K + 1, N)`` on the grid (first row: now):
@@ -197,7 +198,9 @@ def simulate_steps(
     ``(G, K substeps, N)``, the full states at the end and the servo targets of every
     step. Reach ``i`` runs on the roll-out's arm ``i`` (or on ``models[i]``, copies of
     the roll-out's model with other parameters, whose time step must then be
-    ``dt / substeps``; default: the roll-out's substeps)."""
+    ``dt / substeps``; default: the roll-out's substeps). ``lead``: the position
+    targets are the plan's ``lead`` physics steps after each step's start (1: at its
+    end, as the servos get them)."""
     from rtla.rollout.mujoco import _mujoco
 
     mujoco, model = _mujoco(), rollout.model
@@ -205,7 +208,7 @@ def simulate_steps(
     n = plan_q.shape[-1]
     if models is None:
         models = model if rollout.perturbation is None else rollout.perturbed_models(len(states))
-    targets = (servo_targets(plan_q, sub), servo_targets(plan_qd, sub))
+    targets = (servo_targets(plan_q, sub, lead), servo_targets(plan_qd, sub))
     control = np.ascontiguousarray(np.concatenate(targets, axis=-1))
     initial = np.ascontiguousarray(states)
     threads = rollout._thread_data

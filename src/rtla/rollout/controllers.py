@@ -117,11 +117,12 @@ def applied_torque(
     return np.where(clamped, force, force - gain * change)
 
 
-def servo_targets(values: np.ndarray, substeps: int) -> np.ndarray:
+def servo_targets(values: np.ndarray, substeps: int, lead: float = 1.0) -> np.ndarray:
     """The servo targets of every physics step from a plan on the policy's grid: values
     ``(S, K + 1, N)`` at ``t_0..t_K`` linearly interpolated to the end of each of the
-    ``substeps`` physics steps of each grid step, ``(S, K substeps, N)``."""
-    fraction = (np.arange(1, substeps + 1) / substeps)[:, None]  # (sub, 1)
+    ``substeps`` physics steps of each grid step, ``(S, K substeps, N)`` (``lead``: to
+    ``lead`` physics steps after each step's start instead)."""
+    fraction = ((np.arange(substeps) + lead) / substeps)[:, None]  # (sub, 1)
     before, after = values[:, :-1, None, :], values[:, 1:, None, :]
     inside = before + (after - before) * fraction  # (S, K, sub, N)
     return inside.reshape(values.shape[0], -1, values.shape[-1])

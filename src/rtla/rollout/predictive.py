@@ -76,6 +76,11 @@ class PredictiveSettings:
         simulations run ``min(substeps, max(1, prediction_steps // K))`` per grid step
         (``None``: the executing arm's substeps always), and as many of the
         ``iterations`` as the budget holds (at least one).
+    matched_lead
+        On a coarser time step than the arm's, give the simulated position servos the
+        plan's angle one *arm's* physics step after each step's start (the lead the
+        arm's servos have) instead of at the step's end: the coarse prediction's error
+        is mostly that lead (on perturbed human arms its worst miss 17 -> 3 mm).
     window_s
         Seconds of measured motion (back from each re-plan) the Gauss-Newton
         identification fits (the linear one fits all of it).
@@ -94,7 +99,8 @@ class PredictiveSettings:
     identify: tuple[str, ...] = ("gains",)
     identification: str = "linear"
     sample_stride: int = 5
-    prediction_steps: int | None = 80
+    prediction_steps: int | None = 60
+    matched_lead: bool = True
     window_s: float = 0.4
     identification_steps: int = 2
     ridge: float = 1e-3
@@ -254,7 +260,8 @@ class PredictiveReplanner:
         step = self.predictor.basis.step / sub
         for model in models:
             model.opt.timestep = step
-        q, qd, _, _ = simulate_steps(self.predictor, states, plan_q, plan_qd, models, sub)
+        lead = sub / self.predictor.substeps if self.settings.matched_lead else 1.0
+        q, qd, _, _ = simulate_steps(self.predictor, states, plan_q, plan_qd, models, sub, lead)
         return q[:, sub - 1 :: sub], qd[:, sub - 1 :: sub]
 
     def _identify(self, step: int) -> None:
