@@ -76,6 +76,10 @@ class PredictiveSettings:
         simulations run ``min(substeps, max(1, prediction_steps // K))`` per grid step
         (``None``: the executing arm's substeps always), and as many of the
         ``iterations`` as the budget holds (at least one).
+    prediction_min_substeps
+        The fewest physics steps per grid step of a prediction, whatever the budget (one
+        step of the policy's ``dt`` diverges on the Panda's light wrist; a prediction
+        that diverges anyway is run again at the arm's own step).
     matched_lead
         On a coarser time step than the arm's, give the simulated position servos the
         plan's angle one *arm's* physics step after each step's start (the lead the
@@ -100,6 +104,7 @@ class PredictiveSettings:
     identification: str = "linear"
     sample_stride: int = 5
     prediction_steps: int | None = 60
+    prediction_min_substeps: int = 2
     matched_lead: bool = True
     window_s: float = 0.4
     identification_steps: int = 2
@@ -107,7 +112,8 @@ class PredictiveSettings:
     drift: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("iterations", "identification_steps", "sample_stride"):
+        names = ("iterations", "identification_steps", "sample_stride", "prediction_min_substeps")
+        for name in names:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigurationError(f"{name} must be an integer >= 1, got {value!r}")
@@ -256,13 +262,23 @@ class PredictiveReplanner:
         substeps: int | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Simulated angles and velocities on the grid after the start, ``(R, K, N)``."""
-        sub = self.predictor.substeps if substeps is None else substeps
-        step = self.predictor.basis.step / sub
+        most = self.predictor.substeps
+        sub = most if substeps is None else substeps
         for model in models:
-            model.opt.timestep = step
-        lead = sub / self.predictor.substeps if self.settings.matched_lead else 1.0
-        q, qd, _, _ = simulate_steps(self.predictor, states, plan_q, plan_qd, models, sub, lead)
-        return q[:, sub - 1 :: sub], qd[:, sub - 1 :: sub]
+            model.opt.timestep = self.predictor.basis.step / sub
+        lead = sub / most if self.settings.matched_lead else 1.0
+        q, qd, end, _ = simulate_steps(self.predictor, states, plan_q, plan_qd, models, sub, lead)
+        q, qd = q[:, sub - 1 :: sub], qd[:, sub - 1 :: sub]
+        # MuJoCo resets a simulation that diverges (its clock restarts): again at the
+        # arm's own step, those alone
+        elapsed = (plan_q.shape[1] - 1) * self.predictor.basis.step
+        clock = np.abs(end[:, 0] - states[:, 0] - elapsed) > 1e-9
+        diverged = np.flatnonzero(clock | ~np.isfinite(q[:, -1]).all(axis=-1))
+        if sub < most and diverged.size:
+            rows = [models[i] for i in diverged]
+            again = (states[diverged], plan_q[diverged], plan_qd[diverged])
+            q[diverged], qd[diverged] = self._simulate(rows, *again, most)
+        return q, qd
 
     def _identify(self, step: int) -> None:
         """Refit the log-factors to the measurements up to ``step``."""
@@ -295,7 +311,8 @@ class PredictiveReplanner:
     def prediction_substeps(self, steps: int) -> int:
         """Physics steps per grid step of a prediction over ``steps`` grid steps."""
         budget, most = self.settings.prediction_steps, self.predictor.substeps
-        return most if budget is None else min(most, max(1, budget // steps))
+        fewest = min(most, self.settings.prediction_min_substeps)
+        return most if budget is None else min(most, max(fewest, budget // steps))
 
     def prediction_iterations(self, steps: int) -> int:
         """Simulations of a re-plan with ``steps`` grid steps left: up to
