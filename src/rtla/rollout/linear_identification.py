@@ -42,6 +42,8 @@ LINEAR_GROUPS = ("gains", "damping")
 #: Largest |log-factor| (as the Gauss-Newton identification: a factor of 2).
 BOUND = 0.7
 LOW, HIGH = float(np.exp(-BOUND)), float(np.exp(BOUND))
+#: Samples whose nominal servo torque exceeds this share of the effort limit are left out.
+EFFORT_MARGIN = 0.8
 #: Below this many samples a loop over :func:`mujoco.mj_inverse` (a few microseconds
 #: each) beats the vectorised pass (about a millisecond and a half whatever the batch).
 LOOP_SAMPLES = 256
@@ -78,6 +80,11 @@ class LinearIdentification:
     stride
         Use every ``stride``-th control step of the samples (each one's equations are
         exact; fewer cost less inverse dynamics).
+    effort
+        The joints' effort limits ``(N,)`` (``inf``: none): a sample whose nominal servo
+        torque comes within :data:`EFFORT_MARGIN` of its joint's limit is left out of
+        that joint's fit (the limit may have clipped the torque, which is then not
+        linear in the factors).
     """
 
     def __init__(
@@ -88,6 +95,7 @@ class LinearIdentification:
         groups: tuple[str, ...] = ("gains",),
         ridge: float = 1e-3,
         stride: int = 1,
+        effort: np.ndarray | None = None,
     ) -> None:
         unknown = [g for g in groups if g not in LINEAR_GROUPS]
         if unknown:
@@ -105,6 +113,7 @@ class LinearIdentification:
         self.free = np.array(["gains" in self.groups] * 2 + ["damping" in self.groups])
         self.ridge = float(ridge)
         self.stride = int(stride)
+        self.effort = np.full(n, np.inf) if effort is None else np.asarray(effort, dtype=float)
         self._model, self._batched = _inverse_dynamics_model(model)
         self._nominal = model
         import mujoco
@@ -148,6 +157,10 @@ class LinearIdentification:
         for column, free in zip(columns, self.free, strict=True):
             if not free:  # a factor fixed at 1
                 target = target - column
+        if np.isfinite(self.effort).any():  # samples the limit may have clipped: none
+            kept = np.abs(columns[0] + columns[1]) < EFFORT_MARGIN * self.effort
+            target = target * kept
+            columns = tuple(c * kept for c in columns)
         regressors = np.stack(
             [c for c, free in zip(columns, self.free, strict=True) if free], axis=-1
         ).swapaxes(1, 2)  # (G, N, I, r)

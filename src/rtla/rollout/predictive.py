@@ -228,6 +228,7 @@ class PredictiveReplanner:
                 self.settings.identify,
                 self.settings.ridge,
                 self.settings.sample_stride,
+                predictor.effort,
             )
             if self.settings.identification == "linear" and self.parameters.count
             else None
