@@ -199,6 +199,17 @@ def test_the_linear_identification_recovers_the_gains_and_damping_a_perturbation
         )
     )
     np.testing.assert_allclose(identification.log_factors(), np.log(gains), atol=1e-6)
+    # samples near an effort limit (here every one) are left out: nothing moves from 1
+    samples = Samples(
+        h,
+        np.concatenate([starts[:, None], q], axis=1),
+        np.concatenate([np.zeros_like(starts)[:, None], qd], axis=1),
+        targets_q,
+        targets_qd,
+    )
+    limited = LinearIdentification(nominal, 3, 4, ("gains",), effort=np.full(3, 1e-9))
+    limited.add(samples)
+    np.testing.assert_array_equal(limited.log_factors(), 0.0)
     with pytest.raises(ConfigurationError, match="gauss_newton"):
         LinearIdentification(nominal, 3, 4, ("masses",))
 
