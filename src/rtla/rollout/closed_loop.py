@@ -11,6 +11,10 @@ of every reach runs in one :func:`mujoco.rollout.rollout` call (batched over goa
 perturbed arms, multi-threaded in C); the servo reference restarts at the measured
 state, so the tracking error does too.
 
+A planner with a method ``observe`` is also handed, after every segment, the states
+measured at the control rate (:class:`Samples`, every physics step), as a robot's joint
+states arrive between re-plans.
+
 :func:`closed_loop_reaches` does this for a reach task model: its open-loop prediction
 first, then its :meth:`~rtla.rtm.ReachTaskModel.replan` at every instant.
 """
