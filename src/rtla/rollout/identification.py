@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -61,7 +62,7 @@ class ArmParameters:
                 f"got {', '.join(map(str, unknown))}"
             )
 
-    @property
+    @cached_property
     def sizes(self) -> dict[str, int]:
         """Factors per identified group (groups with nothing to scale left out)."""
         model, n = self.model, self.n_joints
@@ -72,7 +73,7 @@ class ArmParameters:
         }
         return {g: available[g] for g in self.groups if available[g]}
 
-    @property
+    @cached_property
     def count(self) -> int:
         """``P``, the number of log-factors."""
         return sum(self.sizes.values())
@@ -103,14 +104,18 @@ class ModelPool:
     """Copies of a compiled model, made once (a copy takes about a millisecond) and
     re-parametrised in place by :meth:`models`."""
 
-    def __init__(self, parameters: ArmParameters) -> None:
+    def __init__(self, parameters: ArmParameters, disable: int = 0) -> None:
         self.parameters = parameters
+        #: ``mjtDisableBit`` flags set on every copy (what a prediction need not compute).
+        self.disable = int(disable)
         self._copies: list[Any] = []
 
     def reserve(self, count: int) -> None:
         """Make ``count`` copies now (not during the first identification)."""
         while len(self._copies) < count:
-            self._copies.append(copy.copy(self.parameters.model))
+            model = copy.copy(self.parameters.model)
+            model.opt.disableflags |= self.disable
+            self._copies.append(model)
 
     def models(self, log_factors: np.ndarray) -> list[Any]:
         """One model per row of ``log_factors`` ``(R, P)`` (valid until the next call)."""
