@@ -19,9 +19,11 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from types import FrameType
+from typing import Any
 
 #: The signals turned into :class:`Interrupted`.
 HANDLED = (signal.SIGINT, signal.SIGTERM)
@@ -66,39 +68,40 @@ def signal_of(interrupt: BaseException) -> int:
 _armed = [False]
 
 
-#: Where an exception raised by a signal handler is lost: Python prints it as
-#: "Exception ignored in ..." with a traceback and goes on (importlib's weakref
-#: callback that drops a module lock, which a signal during a lazy import can hit;
-#: finalisers).
-_SWALLOWING_FILE = "<frozen importlib._bootstrap>"
-#: The re-delivery delay of a signal deferred out of such a frame (s).
+#: The re-delivery delay of an interruption Python lost (s).
 _DEFER_S = 0.002
-
-
-def _swallowing(frame: FrameType | None) -> bool:
-    """Whether ``frame`` or one of its callers is a frame whose exceptions are lost."""
-    while frame is not None:
-        code = frame.f_code
-        if code.co_name == "__del__" or (
-            code.co_name == "cb" and code.co_filename == _SWALLOWING_FILE
-        ):
-            return True
-        frame = frame.f_back
-    return False
 
 
 def _raise(signum: int, frame: FrameType | None) -> None:
     if _received or not _armed[0]:  # winding down already, or nothing left to stop
         return
     _received.append(signum)
-    if _swallowing(frame):  # raised here it would be printed and lost: a moment later
-        _defer()
-        return
     raise Interrupted(signum)
 
 
+def _unraisable(unraisable: Any) -> None:
+    """``sys.unraisablehook``: an :class:`Interrupted` that Python lost -- raised inside
+    a weakref callback (importlib's module locks, during a lazy import) or a finaliser,
+    where Python would print it as "Exception ignored" with a traceback and go on -- is
+    raised again a moment later instead; anything else goes to the former hook."""
+    if isinstance(unraisable.exc_value, Interrupted) and _armed[0]:
+        _defer()
+        return
+    _former_hook[0](unraisable)
+
+
+#: The unraisable hook :func:`_unraisable` replaced.
+_former_hook: list[Callable[[Any], object]] = [sys.__unraisablehook__]
+
+
+def _hook_unraisable() -> None:
+    if sys.unraisablehook is not _unraisable:
+        _former_hook[0] = sys.unraisablehook
+        sys.unraisablehook = _unraisable
+
+
 def _defer() -> None:
-    """Raise the received signal's :class:`Interrupted` a moment later (SIGALRM)."""
+    """Raise the received signal's :class:`Interrupted` again a moment later (SIGALRM)."""
     if not hasattr(signal, "setitimer"):  # no interval timer: check() raises it later
         return
     signal.signal(signal.SIGALRM, _deferred)
@@ -107,12 +110,8 @@ def _defer() -> None:
 
 def _deferred(signum: int, frame: FrameType | None) -> None:
     signal.signal(signal.SIGALRM, signal.SIG_DFL)
-    if not (_received and _armed[0]):
-        return
-    if _swallowing(frame):
-        _defer()
-        return
-    raise Interrupted(_received[0])
+    if _received and _armed[0]:
+        raise Interrupted(_received[0])  # lost again: the hook defers it again
 
 
 @contextlib.contextmanager
@@ -123,6 +122,8 @@ def handle_signals() -> Iterator[None]:
         yield
         return
     former = {signum: signal.signal(signum, _raise) for signum in HANDLED}
+    former_hook = sys.unraisablehook
+    _hook_unraisable()
     _armed[0] = True
     try:
         check()  # a signal during the program's start-up whose exception was lost
@@ -131,6 +132,7 @@ def handle_signals() -> Iterator[None]:
         _armed[0] = False  # first: a signal from here on changes nothing
         for signum, handler in former.items():
             signal.signal(signum, handler)
+        sys.unraisablehook = former_hook
         _received.clear()
 
 
@@ -146,6 +148,7 @@ def install() -> None:
     """SIGINT and SIGTERM raise :class:`Interrupted` from now on (the program's start)."""
     _received.clear()
     _armed[0] = True
+    _hook_unraisable()
     for signum in HANDLED:
         signal.signal(signum, _raise)
 
