@@ -159,7 +159,7 @@ def solve(
 
 
 def _optimise(
-    batch: ReachTask,
+    task: ReachTask,
     seed: int | np.random.Generator | None,
     initial_theta: np.ndarray,
     initial_covariance: np.ndarray | None,
@@ -171,8 +171,7 @@ def _optimise(
     With ``copies`` > 1 the batch holds ``copies`` consecutive candidates per goal,
     which collapse onto each goal's lowest-cost one after
     :meth:`~rtla.pibb.PIBBSettings.collapse_update` updates."""
-    task = batch
-    n_tasks = batch.task_shape[0]
+    n_tasks = task.task_shape[0]
     check_solve_sizes(settings, n_tasks, task.theta_shape, task.basis.n_steps, task.arm.dim)
     optimiser = PIBB(initial_theta, settings=settings, seed=seed, covariance=initial_covariance)
     collapse = settings.collapse_update() if copies > 1 else None
@@ -195,7 +194,7 @@ def _optimise(
     theta_out = initial_theta.copy()
     plateau = settings.plateau_updates
 
-    sub, running = batch, n_tasks  # the running tasks' view, rebuilt when one stops
+    sub, running = task, n_tasks  # the running tasks' view, rebuilt when one stops
     every = np.arange(n_tasks)
     evaluators: dict[int, Callable[[np.ndarray], dict[str, np.ndarray]]] = {}
     last, include_mean, radius = settings.updates, settings.include_mean, task.radius
@@ -210,7 +209,7 @@ def _optimise(
             if index.size == 0:
                 break
             if index.size != sub.task_shape[0]:
-                sub, evaluators = batch.subset(index), {}
+                sub, evaluators = task.subset(index), {}
         exploration = optimiser.exploration()
         if update < last:
             evaluated = optimiser.ask()
