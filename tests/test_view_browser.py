@@ -259,4 +259,4 @@ def test_the_learn_button_in_the_page_learns_the_reach(learner_viewer):
         for m in messages
         if m.get("type") == "GuiUpdateMessage" and "PI^BB update" in str(m.get("updates"))
     )
-    assert updates >= 10  # the live status line, update after update
+    assert updates >= 30  # the live status line, update after update (40: one frame each)

@@ -199,6 +199,7 @@ class ReachViewer:
         mean's reach (its final posture and path) after every update."""
         total = self.session.pibb.updates
         self.player.stop()
+        frame_s, shown = 1.0 / self.settings.fps, [0.0]
 
         def on_update(update: int, plan: Plan) -> None:
             self.arm_nodes.show(plan.q[-1])
@@ -207,6 +208,13 @@ class ReachViewer:
                 f"PI^BB update {update}/{total}: the mean's reach ends "
                 f"{1000 * plan.distance_m:.1f} mm from the goal"
             )
+            # every update its own frame: sent now, and shown for at least one frame
+            # (a planar arm learns faster than the page draws; viser would merge them)
+            self.server.flush()
+            wait = shown[0] + frame_s - time.perf_counter()
+            if wait > 0:
+                time.sleep(wait)
+            shown[0] = time.perf_counter()
 
         plan = self._run("learning ...", lambda: self.session.learn(self.goal, on_update))
         self.show_plan(plan)

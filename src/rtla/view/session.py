@@ -176,13 +176,14 @@ class ReachSession:
         task = self.task(goal)
         settings = self.pibb
         optimiser = PIBB(np.zeros(task.theta_shape), settings=settings, seed=self.seed)
-        started = time.perf_counter()
+        elapsed = 0.0  # the learning's time, not the showing of it
         for update in range(settings.updates):
+            started = time.perf_counter()
             samples = optimiser.ask()
             optimiser.tell(task.cost(samples))
+            elapsed += time.perf_counter() - started
             if on_update is not None:
                 on_update(update + 1, self.plan(task, optimiser.mean, "pibb", 0.0, update + 1))
-        elapsed = time.perf_counter() - started
         return self.plan(task, optimiser.mean, "pibb", elapsed, settings.updates)
 
     def refine(self, plan: Plan, updates: int = 20) -> Plan:
