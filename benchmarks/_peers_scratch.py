@@ -5,9 +5,9 @@ the joint limits, seed 2026), every goal solved by :func:`rtla.solve` from theta
 one batch with rtla's defaults (100 updates, K = 20; on a task that charges position
 limits the default is 9 restarts in the same batch, :mod:`rtla.restarts`, which collapse
 onto each goal's best candidate halfway), with 4 restarts (collapsing, and running apart
-to the end as the defaults did before), and with a PI^BB option that lets the
-exploration floor decay for precision (``final_min_eigenvalue``), to show what limits
-the tail.
+to the end as the defaults did before; collapsing at 0.3 or 0.7 of the budget; K = 30),
+and with a PI^BB option that lets the exploration floor decay for precision
+(``final_min_eigenvalue``), to show what limits the tail.
 """
 
 from __future__ import annotations
@@ -26,6 +26,9 @@ VARIANTS: dict[str, dict] = {
     "rtla.solve, defaults": {},
     "rtla.solve, restarts = 4": {"restarts": 4},
     "rtla.solve, restarts = 4, restart_collapse = None": {"restarts": 4, "restart_collapse": None},
+    "rtla.solve, restarts = 4, restart_collapse = 0.3": {"restarts": 4, "restart_collapse": 0.3},
+    "rtla.solve, restarts = 4, restart_collapse = 0.7": {"restarts": 4, "restart_collapse": 0.7},
+    "rtla.solve, restarts = 4, K = 30": {"restarts": 4, "rollouts": 30},
     "rtla.solve, final_min_eigenvalue = 1e-3": {"final_min_eigenvalue": 1e-3},
 }
 
